@@ -1,0 +1,288 @@
+//! Devices: the hardware interfaces of the loop (ros2_control's `read`/`write` shape).
+//!
+//! * [`Goniometer`] — drain every sample that has arrived, without blocking;
+//! * [`Stimulator`] — take the newest approved command ([`ApprovedPw`], which only the safety
+//!   supervisor can make), advance the device's state machine by at most one frame, poll acks;
+//! * [`KneeSensor`] — the signal conditioning common to every adapter: calibration volts →
+//!   degrees, rail and plausibility checks, 2nd-order Butterworth low-pass, velocity, staleness;
+//! * [`sim`] — the simulated leg behind both traits.
+//!
+//! Invariants: the cyclic calls (`poll`, `set_target`) never block, sleep, wait for a reply or
+//! allocate. Opening a device is separate and may block. Hardware drivers (ScienceMode 1/2/3,
+//! serial-line, Firmata, Comedi) plug in behind the same traits.
+
+mod conditioning;
+pub mod sim;
+
+pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SensorFaultKind};
+
+use crate::control::MAX_CHANNELS;
+use crate::safety::ApprovedPw;
+
+/// Status of one goniometer sample, as set by the adapter and the conditioning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum SampleStatus {
+    /// A valid sample.
+    #[default]
+    Ok = 0,
+    /// At or beyond a voltage rail (sensor fault, never an angle).
+    Rail = 1,
+    /// An angle outside the plausible range, or a rate spike.
+    Implausible = 2,
+    /// A repeated sample (frozen device time).
+    Stale = 3,
+    /// Samples were lost before this one.
+    Gap = 4,
+    /// A line or message that could not be parsed.
+    ParseError = 5,
+}
+
+/// One goniometer sample as the adapter delivered it (`/fesd/sensor/raw`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct RawSample {
+    /// Host monotonic time when read [ns since session start].
+    pub t_host_ns: u64,
+    /// Adapter value: ADC counts or millivolts, as the adapter reports it.
+    pub raw: f64,
+    /// Voltage at the DAQ input [V].
+    pub volts: f64,
+    /// Device sample counter (0 when the adapter has none).
+    pub seq: u32,
+    /// Device sampling time [µs] (0 when the adapter has none).
+    pub t_dev_us: u32,
+    /// Sample status.
+    pub status: SampleStatus,
+}
+
+/// Capacity of one tick's sample buffer. More than this in one tick is a backlog: the oldest
+/// are dropped and counted.
+pub const SAMPLES_PER_TICK: usize = 16;
+
+/// The samples drained in one tick (fixed capacity, no allocation).
+#[derive(Debug, Clone, Copy)]
+pub struct SampleBuf {
+    samples: [RawSample; SAMPLES_PER_TICK],
+    len: usize,
+    dropped: u32,
+}
+
+impl Default for SampleBuf {
+    fn default() -> Self {
+        Self {
+            samples: [RawSample::default(); SAMPLES_PER_TICK],
+            len: 0,
+            dropped: 0,
+        }
+    }
+}
+
+impl SampleBuf {
+    /// Empty the buffer (keeps nothing).
+    pub fn clear(&mut self) {
+        self.len = 0;
+        self.dropped = 0;
+    }
+
+    /// Append a sample; when full, the oldest sample is dropped and counted.
+    pub fn push(&mut self, s: RawSample) {
+        if self.len == SAMPLES_PER_TICK {
+            self.samples.copy_within(1.., 0);
+            self.samples[SAMPLES_PER_TICK - 1] = s;
+            self.dropped += 1;
+        } else {
+            self.samples[self.len] = s;
+            self.len += 1;
+        }
+    }
+
+    /// The samples, oldest first.
+    #[must_use]
+    pub fn as_slice(&self) -> &[RawSample] {
+        &self.samples[..self.len]
+    }
+
+    /// Mutable access for the conditioning, which sets statuses.
+    pub fn as_mut_slice(&mut self) -> &mut [RawSample] {
+        &mut self.samples[..self.len]
+    }
+
+    /// Samples dropped because the buffer was full.
+    #[must_use]
+    pub fn dropped(&self) -> u32 {
+        self.dropped
+    }
+
+    /// Number of samples.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when no sample arrived.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// Ground truth of the simulated leg (NaN-free only in simulation).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SimTruth {
+    /// True knee angle [deg].
+    pub angle_deg: f64,
+    /// True knee velocity [deg/s].
+    pub velocity_dps: f64,
+    /// Quadriceps moment [N·m] (≤ 0, extension).
+    pub active_moment_nm: f64,
+    /// Spastic reflex moment [N·m].
+    pub spastic_moment_nm: f64,
+    /// External / voluntary disturbance moment [N·m].
+    pub disturbance_nm: f64,
+    /// Mean muscle fitness in [fit_min, 1].
+    pub fitness: f64,
+    /// Mean muscle activation in [0, 1].
+    pub activation: f64,
+}
+
+/// Why a goniometer read failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum GonioIoError {
+    /// The port disappeared or returned an I/O error.
+    #[error("goniometer port failed (errno {0})")]
+    Port(i32),
+}
+
+/// A goniometer adapter.
+pub trait Goniometer: Send {
+    /// Drain every sample that arrived up to `now_ns` into `out` without blocking; returns the
+    /// number of samples added.
+    fn poll(&mut self, now_ns: u64, out: &mut SampleBuf) -> Result<usize, GonioIoError>;
+    /// Ground truth, for the simulated leg only.
+    fn sim_truth(&self) -> Option<SimTruth> {
+        None
+    }
+    /// Adapter name (`goniometer.kind`).
+    fn name(&self) -> &'static str;
+}
+
+/// Direction of a logged stimulator frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum FrameDir {
+    /// Host → device.
+    #[default]
+    Tx = 0,
+    /// Device → host.
+    Rx = 1,
+}
+
+/// Largest logged frame [bytes]; longer frames are truncated in the log (and flagged).
+pub const FRAME_MAX_BYTES: usize = 64;
+/// Frames one tick can log.
+pub const FRAMES_PER_TICK: usize = 8;
+
+/// One stimulator frame in either direction (`/fesd/stim/tx`, `/fesd/stim/rx`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    /// Monotonic time [ns since session start].
+    pub t_ns: u64,
+    /// Direction.
+    pub dir: FrameDir,
+    /// Number of valid bytes.
+    pub len: u8,
+    /// True when the frame was longer than [`FRAME_MAX_BYTES`].
+    pub truncated: bool,
+    /// Bytes.
+    pub bytes: [u8; FRAME_MAX_BYTES],
+}
+
+impl Default for Frame {
+    fn default() -> Self {
+        Self {
+            t_ns: 0,
+            dir: FrameDir::Tx,
+            len: 0,
+            truncated: false,
+            bytes: [0; FRAME_MAX_BYTES],
+        }
+    }
+}
+
+/// The frames of one tick (fixed capacity).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FrameLog {
+    frames: [Frame; FRAMES_PER_TICK],
+    len: usize,
+    dropped: u32,
+}
+
+impl FrameLog {
+    /// Empty the log.
+    pub fn clear(&mut self) {
+        self.len = 0;
+        self.dropped = 0;
+    }
+
+    /// Log `bytes` in direction `dir` at `t_ns`.
+    pub fn push(&mut self, t_ns: u64, dir: FrameDir, bytes: &[u8]) {
+        if self.len == FRAMES_PER_TICK {
+            self.dropped += 1;
+            return;
+        }
+        let n = bytes.len().min(FRAME_MAX_BYTES);
+        let f = &mut self.frames[self.len];
+        f.t_ns = t_ns;
+        f.dir = dir;
+        f.len = n as u8;
+        f.truncated = bytes.len() > FRAME_MAX_BYTES;
+        f.bytes[..n].copy_from_slice(&bytes[..n]);
+        self.len += 1;
+    }
+
+    /// Logged frames, oldest first.
+    #[must_use]
+    pub fn as_slice(&self) -> &[Frame] {
+        &self.frames[..self.len]
+    }
+
+    /// Frames that did not fit.
+    #[must_use]
+    pub fn dropped(&self) -> u32 {
+        self.dropped
+    }
+}
+
+/// What a stimulator reports after a poll.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StimStatus {
+    /// The device is answering (previous command acknowledged or none outstanding).
+    pub healthy: bool,
+    /// Output the device is believed to apply now [µs] per channel slot.
+    pub applied_pw_us: [f32; MAX_CHANNELS],
+    /// A device-reported emergency stop (e.g. SM2 StimulationError −1).
+    pub emergency: bool,
+    /// A device fault (error reply, timeouts in a row, electrode error) — latch.
+    pub fault: bool,
+}
+
+/// Why a stimulator operation failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum StimIoError {
+    /// The port disappeared or a write failed.
+    #[error("stimulator port failed (errno {0})")]
+    Port(i32),
+}
+
+/// A stimulator driver.
+pub trait Stimulator: Send {
+    /// Make `pw` the newest set-point (latest value wins; nothing is queued).
+    fn set_target(&mut self, pw: &ApprovedPw);
+    /// Read replies, advance the protocol by at most one frame, log every byte.
+    fn poll(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<StimStatus, StimIoError>;
+    /// Send the device's Stop (zero output first); the last frame of every exit path.
+    fn stop(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<(), StimIoError>;
+    /// Driver name (`stimulator.kind`).
+    fn name(&self) -> &'static str;
+}

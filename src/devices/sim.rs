@@ -1,0 +1,167 @@
+//! The simulated leg behind the device traits (ros2_control's mock `GenericSystem`).
+//!
+//! [`SimStimulator`] stores the newest approved command in a [`SimLink`] (atomics, no lock);
+//! [`SimGoniometer`] owns the [`SimLeg`]: on each poll it integrates the leg from its last poll
+//! to `now_ns` with the command held (zero-order hold), then samples the simulated goniometer.
+//! On a virtual clock this makes `simulate` exact and deterministic; on the wall clock of
+//! `fesd run` the leg simply follows real time.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+
+use super::{
+    FrameLog, GonioIoError, Goniometer, RawSample, SampleBuf, SampleStatus, SimTruth, StimIoError,
+    StimStatus, Stimulator,
+};
+use crate::config::Config;
+use crate::control::MAX_CHANNELS;
+use crate::model::{PlantBuildError, PlantInput, SimLeg};
+use crate::safety::ApprovedPw;
+
+/// The command the simulated stimulator applies, shared with the simulated leg.
+#[derive(Debug, Default)]
+pub struct SimLink {
+    pw_us: [AtomicU32; MAX_CHANNELS],
+    current_ma: [AtomicU32; MAX_CHANNELS],
+    frequency_hz: AtomicU32,
+    stopped: AtomicBool,
+}
+
+impl SimLink {
+    fn store(&self, pw: &ApprovedPw) {
+        for i in 0..MAX_CHANNELS {
+            self.pw_us[i].store(pw.pw_us()[i].to_bits(), Ordering::Relaxed);
+            self.current_ma[i].store(pw.current_ma()[i].to_bits(), Ordering::Relaxed);
+        }
+        self.frequency_hz
+            .store(pw.frequency_hz().to_bits(), Ordering::Relaxed);
+    }
+
+    fn input(&self, slot: usize) -> PlantInput {
+        if self.stopped.load(Ordering::Relaxed) {
+            return PlantInput::default();
+        }
+        PlantInput {
+            pw_us: f64::from(f32::from_bits(self.pw_us[slot].load(Ordering::Relaxed))),
+            current_ma: f64::from(f32::from_bits(
+                self.current_ma[slot].load(Ordering::Relaxed),
+            )),
+            frequency_hz: f64::from(f32::from_bits(self.frequency_hz.load(Ordering::Relaxed))),
+        }
+    }
+
+    fn applied(&self) -> [f32; MAX_CHANNELS] {
+        let mut out = [0.0; MAX_CHANNELS];
+        if !self.stopped.load(Ordering::Relaxed) {
+            for (o, a) in out.iter_mut().zip(&self.pw_us) {
+                *o = f32::from_bits(a.load(Ordering::Relaxed));
+            }
+        }
+        out
+    }
+}
+
+/// The simulated goniometer: owns the leg.
+pub struct SimGoniometer {
+    leg: SimLeg,
+    link: Arc<SimLink>,
+    quad_slot: usize,
+    last_ns: Option<u64>,
+    seq: u32,
+    rate_hz: f64,
+}
+
+/// The simulated stimulator: hands the approved command to the leg.
+pub struct SimStimulator {
+    link: Arc<SimLink>,
+}
+
+/// Build the simulated leg's goniometer and stimulator pair for `cfg`.
+pub fn pair(cfg: &Config) -> Result<(SimGoniometer, SimStimulator), PlantBuildError> {
+    let link = Arc::new(SimLink::default());
+    let leg = SimLeg::new(cfg)?;
+    let gonio = SimGoniometer {
+        leg,
+        link: Arc::clone(&link),
+        quad_slot: cfg.quadriceps_slot(),
+        last_ns: None,
+        seq: 0,
+        rate_hz: f64::from(cfg.loop_.rate_hz),
+    };
+    Ok((gonio, SimStimulator { link }))
+}
+
+impl SimGoniometer {
+    /// The simulated leg (for tests and ground truth).
+    #[must_use]
+    pub fn leg(&self) -> &SimLeg {
+        &self.leg
+    }
+
+    /// Sample rate of the simulated adapter [Hz] (one sample per tick).
+    #[must_use]
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.rate_hz
+    }
+}
+
+impl Goniometer for SimGoniometer {
+    fn poll(&mut self, now_ns: u64, out: &mut SampleBuf) -> Result<usize, GonioIoError> {
+        let input = self.link.input(self.quad_slot);
+        if let Some(last) = self.last_ns {
+            let dt_s = now_ns.saturating_sub(last) as f64 * 1e-9;
+            self.leg.advance(dt_s, &input);
+        }
+        // A late wake-up in wall-clock mode still yields one sample: the adapter samples at
+        // the poll instant, like a DAQ read.
+        self.last_ns = Some(now_ns);
+        let stimulating = input.pw_us > 0.0 && input.current_ma > 0.0;
+        let r = self.leg.read_sensor(stimulating);
+        if r.lost {
+            return Ok(0);
+        }
+        self.seq = self.seq.wrapping_add(1);
+        out.push(RawSample {
+            t_host_ns: now_ns,
+            raw: f64::from(r.counts),
+            volts: r.volts,
+            seq: self.seq,
+            t_dev_us: 0,
+            status: SampleStatus::Ok,
+        });
+        Ok(1)
+    }
+
+    fn sim_truth(&self) -> Option<SimTruth> {
+        Some(self.leg.truth())
+    }
+
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+}
+
+impl Stimulator for SimStimulator {
+    fn set_target(&mut self, pw: &ApprovedPw) {
+        self.link.store(pw);
+    }
+
+    fn poll(&mut self, _now_ns: u64, _frames: &mut FrameLog) -> Result<StimStatus, StimIoError> {
+        Ok(StimStatus {
+            healthy: true,
+            applied_pw_us: self.link.applied(),
+            emergency: false,
+            fault: false,
+        })
+    }
+
+    fn stop(&mut self, _now_ns: u64, _frames: &mut FrameLog) -> Result<(), StimIoError> {
+        self.link.store(&ApprovedPw::zero());
+        self.link.stopped.store(true, Ordering::Relaxed);
+        Ok(())
+    }
+
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+}

@@ -1,0 +1,37 @@
+//! The `fesd` binary: parse, run, map the outcome to an exit code. Nothing else lives here.
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    // A panic is a bug; it must still reach the user as one line and exit code 1.
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".to_string());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!("fesd: internal error{at}: {msg} (this is a bug; please report it)");
+    }));
+    let cli = fesd::cli::Cli::parse();
+    let code = match std::panic::catch_unwind(move || fesd::cli::run(cli)) {
+        Ok(Ok(outcome)) => {
+            if let fesd::cli::Outcome::Faulted(msg) = &outcome {
+                eprintln!("fesd: {msg}");
+            }
+            outcome.exit_code()
+        }
+        Ok(Err(e)) => {
+            eprintln!("fesd: {e}");
+            e.exit_code()
+        }
+        Err(_) => fesd::cli::EXIT_FAULT,
+    };
+    ExitCode::from(u8::try_from(code).unwrap_or(1))
+}

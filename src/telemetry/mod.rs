@@ -1,0 +1,15 @@
+//! Telemetry: the per-tick record, the MCAP recorder and the live iceoryx2 bridge.
+//!
+//! The rt thread fills one fixed-size [`TickRecord`] per tick and copies it into the telemetry
+//! queues with `try_send`. Everything else in this room runs on other threads (or inline in
+//! `simulate`, which has no rt thread): the recorder turns records into MCAP messages on the
+//! channels of architecture.md §5, and the bridge publishes live state on iceoryx2.
+//! Nothing here may be called from the rt thread.
+
+mod record;
+mod sink;
+mod summary;
+
+pub use record::{OperatorCmd, TickRecord};
+pub use sink::{NullSink, RecordSink, RecordWriteError, VecSink};
+pub use summary::{LatencySummary, SessionSummary};
