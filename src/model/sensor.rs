@@ -59,7 +59,11 @@ impl SimSensor {
         if self.dropout_prob > 0.0 {
             let u = (self.rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
             if u < self.dropout_prob {
-                return SensorReading { counts: 0, volts: f64::NAN, lost: true };
+                return SensorReading {
+                    counts: 0,
+                    volts: f64::NAN,
+                    lost: true,
+                };
             }
         }
         if let Some(r) = self.stuck {
