@@ -26,42 +26,43 @@ pub mod rt;
 pub mod safety;
 pub mod telemetry;
 
-/// One line naming the latched faults in `flags` (`fault_flags` of `/fesd/state`).
+/// One line naming the latched faults in `flags` (`fault_flags` of `/fesd/state`), in bit
+/// order, from [`safety::FaultFlags::ALL`]; bits no version of fesd defines are named by value.
 #[must_use]
 pub fn fault_message(flags: u32) -> String {
     use safety::FaultFlags as F;
-    const NAMES: [(u32, &str); 10] = [
-        (
-            F::SENSOR_STALE,
-            "sensor stale (no valid sample within safety.sensor_timeout_ms)",
-        ),
-        (
-            F::SENSOR_FAULT,
-            "sensor fault (rail, implausible angle or spikes)",
-        ),
-        (
-            F::ANGLE_LIMIT,
-            "knee outside [safety.angle_min_deg, safety.angle_max_deg] while stimulating",
-        ),
-        (
-            F::BURST_TOO_LONG,
-            "continuous stimulation longer than safety.max_burst_s",
-        ),
-        (F::STIMULATOR, "stimulator error or not answering"),
-        (F::OVERRUN, "loop overrun streak (rt.overrun_fault_streak)"),
-        (F::HEARTBEAT, "rt heartbeat stalled"),
-        (F::RECORDER, "recording could not be written"),
-        (F::DEADMAN, "safety.deadman_ticks consecutive failed ticks"),
-        (F::EMERGENCY_STOP, "emergency stop"),
-    ];
-    let names: Vec<&str> = NAMES
+    let mut names: Vec<String> = F::ALL
         .iter()
-        .filter(|(bit, _)| flags & bit != 0)
-        .map(|(_, n)| *n)
+        .filter(|(bit, _, _)| flags & bit != 0)
+        .map(|(_, _, message)| (*message).to_string())
         .collect();
+    let unknown = flags & !F::KNOWN;
+    if unknown != 0 {
+        names.push(format!("unknown fault bits {unknown:#x}"));
+    }
     if names.is_empty() {
         "no fault".to_string()
     } else {
         format!("fault: {}", names.join("; "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fault_message_names_every_bit_in_order() {
+        use safety::FaultFlags as F;
+        assert_eq!(fault_message(0), "no fault");
+        assert_eq!(
+            fault_message(F::SENSOR_STALE | F::BURST_TOO_LONG),
+            "fault: sensor stale (no valid sample within safety.sensor_timeout_ms); \
+             continuous stimulation longer than safety.max_burst_s"
+        );
+        for (bit, _, message) in F::ALL {
+            assert_eq!(fault_message(bit), format!("fault: {message}"));
+        }
+        assert!(fault_message(1 << 31).contains("unknown fault bits 0x80000000"));
     }
 }

@@ -47,7 +47,9 @@ impl<G: Goniometer, S: Stimulator> Pipeline<G, S> {
                     path: cfg.source.name.clone(),
                 },
                 Some("stimulator.kind".to_string()),
-                crate::config::ConfigErrorKind::Referenced { message },
+                crate::config::ConfigErrorKind::Referenced {
+                    message: message.to_string(),
+                },
             )
         })?;
         Ok(Self {

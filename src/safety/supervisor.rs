@@ -1,100 +1,22 @@
-//! The supervisor state machine, its limits, fault flags and counters.
+//! The supervisor state machine: stops, sensor and angle checks, the burst bound and the
+//! latched faults, around the per-channel limits of [`channel`](super::channel).
+//!
+//! Owns the order of the checks within a tick and the state carried between ticks. It must
+//! not allocate, lock, log, read a clock or panic in [`Supervisor::apply`]; the same inputs
+//! give the same outputs. The rules it implements are listed in the module doc of
+//! [`crate::safety`].
 
-use crate::config::{Config, DeviceCaps};
+use super::approved::ApprovedPw;
+use super::channel::{self, Ask, Prev};
+use super::flags::{FaultFlags, SafetyCounters, SafetyEvents as E};
+use super::limits::{Derived, SafetyLimits};
 use crate::control::{MAX_CHANNELS, PwRequest};
 
-/// Latched fault bits (`fault_flags` in `/fesd/state`). Once set, a bit stays set until the
-/// supervisor is rebuilt for a new session: there is no clearing method on purpose.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct FaultFlags(pub u32);
-
-impl FaultFlags {
-    /// No valid sample for longer than `safety.sensor_timeout_ms`.
-    pub const SENSOR_STALE: u32 = 1 << 0;
-    /// The sensor reported a rail, implausible value, restart or too many bad samples.
-    pub const SENSOR_FAULT: u32 = 1 << 1;
-    /// Stimulation was requested or delivered while the knee was outside the angle window.
-    pub const ANGLE_LIMIT: u32 = 1 << 2;
-    /// Continuous stimulation exceeded `safety.max_burst_s`.
-    pub const BURST_TOO_LONG: u32 = 1 << 3;
-    /// The stimulator reported an error or stopped answering.
-    pub const STIMULATOR: u32 = 1 << 4;
-    /// A run of loop overruns (`rt.overrun_fault_streak`).
-    pub const OVERRUN: u32 = 1 << 5;
-    /// The rt heartbeat stalled (seen by the main thread).
-    pub const HEARTBEAT: u32 = 1 << 6;
-    /// The recorder could not write (clean stop).
-    pub const RECORDER: u32 = 1 << 7;
-    /// `safety.deadman_ticks` consecutive failed ticks.
-    pub const DEADMAN: u32 = 1 << 8;
-    /// An emergency stop (operator or device e-stop).
-    pub const EMERGENCY_STOP: u32 = 1 << 9;
-
-    /// True when any bit is set.
-    #[must_use]
-    pub fn any(self) -> bool {
-        self.0 != 0
-    }
-
-    /// True when all bits of `mask` are set.
-    #[must_use]
-    pub fn contains(self, mask: u32) -> bool {
-        self.0 & mask == mask
-    }
-}
-
-/// Per-tick event bits: what the supervisor did to this tick's request. The telemetry threads
-/// turn rising edges of these into `/fesd/event` messages; the counters hold the totals.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct SafetyEvents(pub u32);
-
-impl SafetyEvents {
-    /// A pulse width was lowered to the subject or device cap.
-    pub const PW_CLAMPED: u32 = 1 << 0;
-    /// A current was lowered to the subject or device cap.
-    pub const CURRENT_CLAMPED: u32 = 1 << 1;
-    /// A pulse width was lowered to keep I·PW under the charge cap.
-    pub const CHARGE_CLAMPED: u32 = 1 << 2;
-    /// A pulse-width change was limited by the slew rate.
-    pub const SLEW_LIMITED: u32 = 1 << 3;
-    /// Output forced to zero: angle outside the window.
-    pub const ANGLE_INHIBIT: u32 = 1 << 4;
-    /// Output forced to zero: sensor stale or implausible this tick.
-    pub const SENSOR_INHIBIT: u32 = 1 << 5;
-    /// Output forced to zero: a fault is latched.
-    pub const FAULT_INHIBIT: u32 = 1 << 6;
-    /// A pulse width below the device minimum was sent as zero.
-    pub const BELOW_DEVICE_MIN: u32 = 1 << 7;
-    /// A new fault latched on this tick.
-    pub const FAULT_LATCHED: u32 = 1 << 8;
-    /// A normal stop began (ramp-down).
-    pub const STOP_REQUESTED: u32 = 1 << 9;
-    /// An emergency stop happened.
-    pub const EMERGENCY_STOP: u32 = 1 << 10;
-    /// The ramp-down finished; output is zero.
-    pub const STOPPED: u32 = 1 << 11;
-}
-
-/// Totals since the session started.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct SafetyCounters {
-    /// Ticks with a pulse-width clamp.
-    pub pw_clamps: u64,
-    /// Ticks with a current clamp.
-    pub current_clamps: u64,
-    /// Ticks with a charge clamp.
-    pub charge_clamps: u64,
-    /// Ticks with a slew limit.
-    pub slew_limits: u64,
-    /// Ticks with output refused because of the angle window.
-    pub angle_inhibits: u64,
-    /// Ticks with output refused because of the sensor.
-    pub sensor_inhibits: u64,
-    /// Ticks with output refused because a fault is latched.
-    pub fault_inhibits: u64,
-}
-
 /// Supervisor state (`supervisor_state` in `/fesd/state`).
+///
+/// `Running → RampingDown → Stopped` is the normal stop. `Faulted` and `EmergencyStopped` are
+/// final: the first of them reached stays (later faults or an emergency stop only add fault
+/// bits). A completed stop (`Stopped`) can still turn into either of them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[repr(u8)]
 pub enum SupervisorState {
@@ -107,7 +29,7 @@ pub enum SupervisorState {
     Stopped = 2,
     /// A fault latched; output is zero until a new session.
     Faulted = 3,
-    /// Emergency stop; output is zero.
+    /// Emergency stop; output is zero until a new session.
     EmergencyStopped = 4,
 }
 
@@ -123,140 +45,82 @@ pub enum StopKind {
 /// What the supervisor knows about the sensor this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sensed {
-    /// Filtered knee angle [deg]; NaN when none.
+    /// Filtered knee angle [deg] (0 = full extension, positive = flexion); NaN when none.
     pub angle_deg: f64,
     /// Age of the newest valid sample at this tick [ns]; `u64::MAX` when there never was one.
     pub sample_age_ns: u64,
-    /// The sensor conditioning reported a fault (rail, implausible, restart) this tick.
+    /// The sensor conditioning reported a fault (rail, implausible, spikes) this tick.
     pub sensor_fault: bool,
 }
 
-/// The limits in force: the lower of the device cap and the subject cap, per quantity.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SafetyLimits {
-    /// Pulse-width cap [µs].
-    pub pw_max_us: f32,
-    /// Smallest non-zero pulse width the device delivers [µs].
-    pub pw_min_us: f32,
-    /// Current cap [mA].
-    pub current_max_ma: f32,
-    /// Current resolution of the device [mA].
-    pub current_step_ma: f32,
-    /// Charge-per-phase cap [µC].
-    pub charge_max_uc: f32,
-    /// Pulse-width slew limit [µs/s].
-    pub pw_slew_us_per_s: f32,
-    /// Angle window [deg].
-    pub angle_min_deg: f64,
-    /// Angle window [deg].
-    pub angle_max_deg: f64,
-    /// Sensor staleness timeout [ns].
-    pub sensor_timeout_ns: u64,
-    /// Longest continuous stimulation [s].
-    pub max_burst_s: f64,
-    /// Frequency range of the device [Hz].
-    pub frequency_min_hz: f32,
-    /// Frequency range of the device [Hz].
-    pub frequency_max_hz: f32,
-    /// Loop period [s].
-    pub dt_s: f64,
-    /// Number of configured channel slots.
-    pub channels: usize,
-}
-
-impl SafetyLimits {
-    /// The limits of a validated configuration.
-    pub fn from_config(cfg: &Config) -> Result<Self, String> {
-        let caps: DeviceCaps = cfg.device_caps()?;
-        let s = &cfg.safety;
-        Ok(Self {
-            pw_max_us: (s.pw_max_us as f32).min(caps.pw_max_us),
-            pw_min_us: caps.pw_min_us,
-            current_max_ma: (s.current_max_ma as f32).min(caps.current_max_ma),
-            current_step_ma: caps.current_step_ma,
-            charge_max_uc: s.charge_max_uc as f32,
-            pw_slew_us_per_s: s.pw_slew_us_per_s as f32,
-            angle_min_deg: s.angle_min_deg,
-            angle_max_deg: s.angle_max_deg,
-            sensor_timeout_ns: (s.sensor_timeout_ms * 1e6) as u64,
-            max_burst_s: s.max_burst_s,
-            frequency_min_hz: caps.frequency_min_hz,
-            frequency_max_hz: caps.frequency_max_hz,
-            dt_s: cfg.loop_.period_s(),
-            channels: cfg.stimulator.channels.len().min(MAX_CHANNELS),
-        })
-    }
-}
-
-/// A stimulation command that passed the supervisor. Only this module can make one.
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[must_use]
-pub struct ApprovedPw {
-    pw_us: [f32; MAX_CHANNELS],
-    current_ma: [f32; MAX_CHANNELS],
-    frequency_hz: f32,
-}
-
-impl ApprovedPw {
-    /// No output on any channel (pulse width 0 and current 0).
-    pub const fn zero() -> Self {
+impl Sensed {
+    /// A fresh, plausible sample at `angle_deg`.
+    #[must_use]
+    pub const fn fresh(angle_deg: f64) -> Self {
         Self {
-            pw_us: [0.0; MAX_CHANNELS],
-            current_ma: [0.0; MAX_CHANNELS],
-            frequency_hz: 0.0,
+            angle_deg,
+            sample_age_ns: 0,
+            sensor_fault: false,
         }
     }
+}
 
-    /// Approved pulse width per channel slot [µs].
-    #[must_use]
-    pub fn pw_us(&self) -> [f32; MAX_CHANNELS] {
-        self.pw_us
-    }
-
-    /// Approved current per channel slot [mA] (0 wherever the pulse width is 0).
-    #[must_use]
-    pub fn current_ma(&self) -> [f32; MAX_CHANNELS] {
-        self.current_ma
-    }
-
-    /// Pulse frequency [Hz].
-    #[must_use]
-    pub fn frequency_hz(&self) -> f32 {
-        self.frequency_hz
-    }
-
-    /// True when every channel is off.
-    #[must_use]
-    pub fn is_zero(&self) -> bool {
-        self.pw_us.iter().all(|&p| p == 0.0)
-    }
+/// Continuous-stimulation bookkeeping (see "max_burst_s" in the module doc of `safety`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct Burst {
+    /// A burst is in progress (output on, or off for less than a rest).
+    active: bool,
+    /// Ticks since the burst began, short gaps included.
+    elapsed_ticks: u64,
+    /// Consecutive ticks of zero output within the burst.
+    zero_run_ticks: u64,
+    /// Zero-output ticks that end the burst: one pulse period of its frequency.
+    rest_ticks: u64,
 }
 
 /// The supervisor. Build one per session; it holds the limits and its own state.
 #[derive(Debug, Clone)]
 pub struct Supervisor {
     limits: SafetyLimits,
+    d: Derived,
     state: SupervisorState,
     faults: FaultFlags,
     last: ApprovedPw,
-    burst_s: f64,
+    level_us: [f32; MAX_CHANNELS],
+    burst: Burst,
+    first_tick: Option<u64>,
+    seen_sample: bool,
     counters: SafetyCounters,
-    events: SafetyEvents,
+    events: E,
     pending_stop: Option<StopKind>,
+}
+
+/// The request of one tick, sanitised.
+struct Asked {
+    ch: [Ask; MAX_CHANNELS],
+    frequency_hz: f32,
+    any_on: bool,
 }
 
 impl Supervisor {
     /// A supervisor enforcing `limits`, starting from zero output.
+    ///
+    /// Never fails: a limit that is not a usable number allows no output at all (a NaN cap is
+    /// a cap of 0). [`SafetyLimits::from_config`] reports such limits as errors beforehand.
     #[must_use]
     pub fn new(limits: SafetyLimits) -> Self {
         Self {
+            d: Derived::new(&limits),
             limits,
             state: SupervisorState::Running,
             faults: FaultFlags::default(),
             last: ApprovedPw::zero(),
-            burst_s: 0.0,
+            level_us: [0.0; MAX_CHANNELS],
+            burst: Burst::default(),
+            first_tick: None,
+            seen_sample: false,
             counters: SafetyCounters::default(),
-            events: SafetyEvents::default(),
+            events: E::default(),
             pending_stop: None,
         }
     }
@@ -285,15 +149,21 @@ impl Supervisor {
         &self.counters
     }
 
-    /// What happened on the last `apply`.
+    /// What happened on the last `apply` (and any `latch` after it).
     #[must_use]
-    pub fn events(&self) -> SafetyEvents {
+    pub fn events(&self) -> E {
         self.events
     }
 
     /// The last approved command.
     pub fn last(&self) -> ApprovedPw {
         self.last
+    }
+
+    /// Length of the burst in progress [s] (short gaps included), 0 when none.
+    #[must_use]
+    pub fn burst_s(&self) -> f64 {
+        self.burst.elapsed_ticks as f64 * self.d.dt_s
     }
 
     /// Ask for a stop; it takes effect on the next `apply`. An emergency stop overrides a
@@ -305,12 +175,24 @@ impl Supervisor {
         };
     }
 
-    /// Latch a fault found outside the supervisor (device, loop, recorder). Output is zero
-    /// from the next `apply` on.
+    /// Latch a fault found outside the supervisor (device, loop, recorder). The state changes
+    /// at once (so [`is_finished`](Self::is_finished) is true right after) and output is zero
+    /// from the next `apply` on. The bits show in [`events`](Self::events) of the tick just
+    /// applied as `FAULT_LATCHED`. Latching `EMERGENCY_STOP` is an emergency stop.
     pub fn latch(&mut self, fault_bits: u32) {
-        if fault_bits != 0 {
-            self.faults.0 |= fault_bits;
+        let new = fault_bits & !self.faults.0;
+        if new == 0 {
+            return;
         }
+        self.faults.0 |= new;
+        let mut added = E::FAULT_LATCHED;
+        if new & FaultFlags::EMERGENCY_STOP != 0 {
+            added |= E::EMERGENCY_STOP;
+        }
+        let fresh = added & !self.events.0;
+        self.events.0 |= added;
+        self.counters.count(fresh);
+        self.settle_state();
     }
 
     /// True once output is zero for good (stopped, faulted or emergency-stopped).
@@ -322,188 +204,283 @@ impl Supervisor {
         )
     }
 
-    /// Turn this tick's request into an approved command.
+    /// Turn this tick's request into an approved command (once per tick, in tick order).
+    ///
+    /// `tick` is the loop's tick index; it only measures how long the sensor has been silent
+    /// since the session started when no sample ever arrived.
     ///
     /// ```
-    /// # fn main() -> Result<(), String> {
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
     /// use fesd::control::PwRequest;
-    /// use fesd::safety::{Sensed, SafetyLimits, Supervisor};
-    /// let cfg = fesd::config::Config::demo().map_err(|e| e.to_string())?;
+    /// use fesd::safety::{SafetyEvents, SafetyLimits, Sensed, Supervisor};
+    /// let cfg = fesd::config::Config::demo()?; // pw cap 300 us, slew 5000 us/s, 100 Hz
     /// let mut sup = Supervisor::new(SafetyLimits::from_config(&cfg)?);
     /// let mut req = PwRequest::zero();
     /// req.pw_us[0] = 10_000.0; // far above every cap
     /// req.current_ma[0] = 40.0;
     /// req.frequency_hz = 20.0;
-    /// let sensed = Sensed { angle_deg: 60.0, sample_age_ns: 0, sensor_fault: false };
+    /// let knee = Sensed::fresh(60.0);
+    /// let first = sup.apply(&req, &knee, 0);
+    /// assert_eq!(first.pw_us()[0], 50.0); // ramps up from zero at 5000 us/s * 10 ms
+    /// assert!(sup.events().contains(SafetyEvents::PW_CLAMPED | SafetyEvents::SLEW_LIMITED));
     /// let mut pw = 0.0;
-    /// for tick in 0..100 {
-    ///     pw = sup.apply(&req, &sensed, tick).pw_us()[0];
+    /// for tick in 1..100 {
+    ///     pw = sup.apply(&req, &knee, tick).pw_us()[0];
     /// }
-    /// assert!(pw <= 300.0); // the demo's safety.pw_max_us
+    /// assert_eq!(pw, 300.0); // the demo's safety.pw_max_us
+    /// // A stale sensor gives zero output on that very tick, and the fault stays latched.
+    /// let stale = Sensed { sample_age_ns: 60_000_000, ..knee };
+    /// assert!(sup.apply(&req, &stale, 100).is_zero());
+    /// assert!(sup.apply(&req, &knee, 101).is_zero());
+    /// assert!(sup.faults().any() && sup.is_finished());
     /// # Ok(()) }
     /// ```
     pub fn apply(&mut self, req: &PwRequest, sensed: &Sensed, tick: u64) -> ApprovedPw {
-        let _ = tick;
+        let d = self.d;
+        let first_tick = *self.first_tick.get_or_insert(tick);
+        let prev = self.last;
+        let prev_on = !prev.is_zero();
+        let faults_at_start = self.faults.0;
+        let finished_at_start = self.is_finished();
         let mut ev = 0u32;
-        let faults_before = self.faults.0;
-        let l = self.limits;
 
-        if let Some(kind) = self.pending_stop.take() {
-            match kind {
-                StopKind::Emergency => {
-                    if self.state != SupervisorState::EmergencyStopped {
-                        ev |= SafetyEvents::EMERGENCY_STOP;
-                    }
-                    self.faults.0 |= FaultFlags::EMERGENCY_STOP;
-                    self.state = SupervisorState::EmergencyStopped;
+        // 1. Stops asked for since the last tick.
+        match self.pending_stop.take() {
+            Some(StopKind::Emergency) => {
+                if self.faults.0 & FaultFlags::EMERGENCY_STOP == 0 {
+                    ev |= E::EMERGENCY_STOP;
                 }
-                StopKind::Normal => {
-                    if self.state == SupervisorState::Running {
-                        self.state = SupervisorState::RampingDown;
-                        ev |= SafetyEvents::STOP_REQUESTED;
-                    }
-                }
+                self.faults.0 |= FaultFlags::EMERGENCY_STOP;
             }
+            Some(StopKind::Normal) if self.state == SupervisorState::Running => {
+                self.state = SupervisorState::RampingDown;
+                ev |= E::STOP_REQUESTED;
+            }
+            Some(StopKind::Normal) | None => {}
         }
 
-        // Sensor: stale or implausible → zero now, and latch.
-        let stale = sensed.sample_age_ns > l.sensor_timeout_ns;
+        // 2. The request, sanitised: anything that is not a valid number is "off".
+        let asked = self.read_request(req, &mut ev);
+
+        // 3. The sensor: stale, not yet delivering, or implausible → zero on this tick.
+        let no_sample = sensed.sample_age_ns == u64::MAX;
+        let age_ns = if no_sample && !self.seen_sample {
+            // Before the first sample the session start stands in for it.
+            tick.saturating_sub(first_tick).saturating_mul(d.period_ns)
+        } else {
+            sensed.sample_age_ns
+        };
+        self.seen_sample |= !no_sample;
+        let stale = age_ns > d.sensor_timeout_ns;
+        let waiting = no_sample && !stale;
+        let implausible = sensed.sensor_fault || (!no_sample && !sensed.angle_deg.is_finite());
         if stale {
             self.faults.0 |= FaultFlags::SENSOR_STALE;
         }
-        if sensed.sensor_fault || !sensed.angle_deg.is_finite() {
+        if implausible {
             self.faults.0 |= FaultFlags::SENSOR_FAULT;
+            ev |= E::SENSOR_IMPLAUSIBLE;
         }
+        if stale || waiting {
+            ev |= E::SENSOR_INHIBIT;
+        }
+        let sensor_blocks = stale || waiting || implausible;
+        self.settle_state();
 
-        let wants_output =
-            req.pw_us.iter().take(l.channels).any(|&p| p > 0.0) || !self.last.is_zero();
-        let outside = !(sensed.angle_deg >= l.angle_min_deg && sensed.angle_deg <= l.angle_max_deg);
-        if outside && wants_output && sensed.angle_deg.is_finite() {
-            self.faults.0 |= FaultFlags::ANGLE_LIMIT;
+        // 4. The angle window (judged only on a trustworthy angle). Outside it output is zero;
+        //    if stimulation could have resulted (asked for while running, or on last tick),
+        //    it is a latched fault.
+        let a = sensed.angle_deg;
+        let outside =
+            !sensor_blocks && a.is_finite() && !(a >= d.angle_min_deg && a <= d.angle_max_deg);
+        if outside {
+            ev |= E::ANGLE_INHIBIT;
+            if (asked.any_on && self.state == SupervisorState::Running) || prev_on {
+                self.faults.0 |= FaultFlags::ANGLE_LIMIT;
+            }
         }
+        self.settle_state();
 
-        if self.faults.any() && !matches!(self.state, SupervisorState::EmergencyStopped) {
-            self.state = SupervisorState::Faulted;
-        }
-        if self.faults.0 != faults_before {
-            ev |= SafetyEvents::FAULT_LATCHED;
-        }
-
+        // 5. The output.
+        let blocked = self.faults.any() || sensor_blocks || outside || self.is_finished();
         let mut out = ApprovedPw::zero();
-        match self.state {
-            SupervisorState::Faulted
-            | SupervisorState::EmergencyStopped
-            | SupervisorState::Stopped => {
-                if wants_output {
-                    ev |= SafetyEvents::FAULT_INHIBIT;
-                    self.counters.fault_inhibits += 1;
-                }
-                if stale || sensed.sensor_fault {
-                    ev |= SafetyEvents::SENSOR_INHIBIT;
-                }
-                if outside && wants_output {
-                    ev |= SafetyEvents::ANGLE_INHIBIT;
-                }
+        if blocked {
+            if asked.any_on && finished_at_start {
+                ev |= E::FAULT_INHIBIT;
             }
-            SupervisorState::Running | SupervisorState::RampingDown => {
-                let ramping = self.state == SupervisorState::RampingDown;
-                let max_step = l.pw_slew_us_per_s * l.dt_s as f32;
-                let freq = req
-                    .frequency_hz
-                    .clamp(l.frequency_min_hz, l.frequency_max_hz);
-                for i in 0..l.channels {
-                    let mut pw = if ramping { 0.0 } else { req.pw_us[i] };
-                    if !pw.is_finite() || pw < 0.0 {
-                        pw = 0.0;
-                    }
-                    let mut cur = req.current_ma[i];
-                    if !cur.is_finite() || cur < 0.0 {
-                        cur = 0.0;
-                    }
-                    if cur > l.current_max_ma {
-                        cur = l.current_max_ma;
-                        ev |= SafetyEvents::CURRENT_CLAMPED;
-                    }
-                    if l.current_step_ma > 0.0 {
-                        cur = (cur / l.current_step_ma).floor() * l.current_step_ma;
-                    }
-                    if pw > l.pw_max_us {
-                        pw = l.pw_max_us;
-                        ev |= SafetyEvents::PW_CLAMPED;
-                    }
-                    if cur > 0.0 {
-                        let pw_charge = l.charge_max_uc / cur * 1000.0;
-                        if pw > pw_charge {
-                            pw = pw_charge;
-                            ev |= SafetyEvents::CHARGE_CLAMPED;
-                        }
-                    }
-                    let target = pw;
-                    let prev = self.last.pw_us[i];
-                    if pw > prev + max_step {
-                        pw = prev + max_step;
-                        ev |= SafetyEvents::SLEW_LIMITED;
-                    } else if pw < prev - max_step {
-                        pw = prev - max_step;
-                        ev |= SafetyEvents::SLEW_LIMITED;
-                    }
-                    if pw > 0.0 && pw < l.pw_min_us {
-                        // The device cannot deliver a pulse this short. A ramp up starts at the
-                        // device minimum (the slew limit applies from there); anything else is
-                        // sent as no pulse.
-                        ev |= SafetyEvents::BELOW_DEVICE_MIN;
-                        pw = if target >= l.pw_min_us && prev < l.pw_min_us {
-                            l.pw_min_us
-                        } else {
-                            0.0
-                        };
-                    }
-                    if cur <= 0.0 || freq <= 0.0 {
-                        pw = 0.0;
-                    }
-                    out.pw_us[i] = pw;
-                    out.current_ma[i] = if pw > 0.0 { cur } else { 0.0 };
-                }
-                out.frequency_hz = if out.is_zero() { 0.0 } else { freq };
-                if ramping && out.is_zero() {
-                    self.state = SupervisorState::Stopped;
-                    ev |= SafetyEvents::STOPPED;
-                }
-            }
-        }
-
-        // Burst length bound.
-        if out.is_zero() {
-            self.burst_s = 0.0;
+            self.level_us = [0.0; MAX_CHANNELS];
+            self.account_burst(false, 0.0);
         } else {
-            self.burst_s += l.dt_s;
-            if self.burst_s > l.max_burst_s + 1e-9 {
+            let ramping = self.state == SupervisorState::RampingDown;
+            out = self.limit_channels(&asked, ramping, &prev, &mut ev);
+            // 6. The burst bound: cut at once when stimulation is still asked for after
+            //    max_burst_s; the supervisor's own ramp-down at the end of a burst (bounded by
+            //    pw cap / slew) is allowed to finish.
+            let on = !out.is_zero();
+            let elapsed_if_on = if self.burst.active {
+                self.burst.elapsed_ticks.saturating_add(1)
+            } else {
+                1
+            };
+            if on && elapsed_if_on > d.max_burst_ticks && asked.any_on && !ramping {
                 self.faults.0 |= FaultFlags::BURST_TOO_LONG;
-                self.state = SupervisorState::Faulted;
-                ev |= SafetyEvents::FAULT_LATCHED | SafetyEvents::FAULT_INHIBIT;
+                ev |= E::BURST_LIMIT;
                 out = ApprovedPw::zero();
-                self.burst_s = 0.0;
+                self.level_us = [0.0; MAX_CHANNELS];
+                self.settle_state();
+            }
+            self.account_burst(!out.is_zero(), out.frequency_hz());
+            // 7. A normal stop ends once every channel is at zero.
+            if self.state == SupervisorState::RampingDown && out.is_zero() {
+                self.state = SupervisorState::Stopped;
+                self.level_us = [0.0; MAX_CHANNELS];
+                ev |= E::STOPPED;
             }
         }
 
-        self.count(ev);
-        self.events = SafetyEvents(ev);
+        if self.faults.0 & !faults_at_start != 0 {
+            ev |= E::FAULT_LATCHED;
+        }
+        self.counters.count(ev);
+        self.events = E(ev);
         self.last = out;
         out
     }
 
-    fn count(&mut self, ev: u32) {
-        let c = &mut self.counters;
-        let bump = |n: &mut u64, bit: u32| {
-            if ev & bit != 0 {
-                *n += 1;
+    /// Sanitise the request: per configured slot, pulse width and current must be finite and
+    /// ≥ 0 (else the slot is off and `INVALID_REQUEST` raised); a slot asks for stimulation
+    /// when both are > 0. Output on a slot beyond the configured ones is refused the same way.
+    /// A frequency outside the device range turns every slot off.
+    fn read_request(&self, req: &PwRequest, ev: &mut u32) -> Asked {
+        let d = &self.d;
+        let mut ch = [Ask::OFF; MAX_CHANNELS];
+        let mut invalid = false;
+        for (i, slot) in ch.iter_mut().enumerate() {
+            let (pw, cur) = (req.pw_us[i], req.current_ma[i]);
+            if i >= d.channels {
+                // NaN != 0 too: anything but a plain zero on an unconfigured slot is refused.
+                invalid |= pw != 0.0 || cur != 0.0;
+                continue;
             }
+            let valid = |v: f32| v.is_finite() && v >= 0.0;
+            if !(valid(pw) && valid(cur)) {
+                invalid = true;
+                continue;
+            }
+            *slot = Ask {
+                pw_us: pw,
+                current_ma: cur,
+                on: pw > 0.0 && cur > 0.0,
+            };
+        }
+        let f = req.frequency_hz;
+        let mut any_on = ch.iter().any(|a| a.on);
+        if any_on && !(f >= d.frequency_min_hz && f <= d.frequency_max_hz) {
+            invalid = true;
+            ch = [Ask::OFF; MAX_CHANNELS];
+            any_on = false;
+        }
+        if invalid {
+            *ev |= E::INVALID_REQUEST;
+        }
+        Asked {
+            ch,
+            frequency_hz: f,
+            any_on,
+        }
+    }
+
+    /// Run the per-channel limits on every configured slot and pick the frequency.
+    fn limit_channels(
+        &mut self,
+        asked: &Asked,
+        ramping: bool,
+        prev: &ApprovedPw,
+        ev: &mut u32,
+    ) -> ApprovedPw {
+        let d = self.d;
+        let (prev_pw, prev_cur) = (prev.pw_us(), prev.current_ma());
+        let mut pw = [0.0; MAX_CHANNELS];
+        let mut cur = [0.0; MAX_CHANNELS];
+        for i in 0..MAX_CHANNELS {
+            if i >= d.channels {
+                self.level_us[i] = 0.0;
+                continue;
+            }
+            let ask = if ramping { Ask::OFF } else { asked.ch[i] };
+            let r = channel::limit(
+                &d,
+                ask,
+                Prev {
+                    level_us: self.level_us[i],
+                    pw_us: prev_pw[i],
+                    current_ma: prev_cur[i],
+                },
+            );
+            *ev |= r.events;
+            self.level_us[i] = r.level_us;
+            pw[i] = r.pw_us;
+            cur[i] = r.current_ma;
+        }
+        // The pulse frequency is a session setting: fixed for the length of a burst.
+        let frequency_hz = if !prev.is_zero() {
+            if asked.any_on && !ramping && asked.frequency_hz != prev.frequency_hz() {
+                *ev |= E::CHANGE_HELD;
+            }
+            prev.frequency_hz()
+        } else if asked.any_on && !ramping {
+            asked.frequency_hz
+        } else {
+            0.0
         };
-        bump(&mut c.pw_clamps, SafetyEvents::PW_CLAMPED);
-        bump(&mut c.current_clamps, SafetyEvents::CURRENT_CLAMPED);
-        bump(&mut c.charge_clamps, SafetyEvents::CHARGE_CLAMPED);
-        bump(&mut c.slew_limits, SafetyEvents::SLEW_LIMITED);
-        bump(&mut c.angle_inhibits, SafetyEvents::ANGLE_INHIBIT);
-        bump(&mut c.sensor_inhibits, SafetyEvents::SENSOR_INHIBIT);
+        ApprovedPw::new(pw, cur, frequency_hz)
+    }
+
+    /// Advance the burst clock by one tick with output `on` at `frequency_hz`.
+    fn account_burst(&mut self, on: bool, frequency_hz: f32) {
+        let b = &mut self.burst;
+        if on {
+            if !b.active {
+                *b = Burst {
+                    active: true,
+                    elapsed_ticks: 0,
+                    zero_run_ticks: 0,
+                    rest_ticks: rest_ticks(frequency_hz, self.d.dt_s),
+                };
+            }
+            b.elapsed_ticks = b.elapsed_ticks.saturating_add(1);
+            b.zero_run_ticks = 0;
+        } else if b.active {
+            b.elapsed_ticks = b.elapsed_ticks.saturating_add(1);
+            b.zero_run_ticks = b.zero_run_ticks.saturating_add(1);
+            if b.zero_run_ticks >= b.rest_ticks {
+                *b = Burst::default();
+            }
+        }
+    }
+
+    /// Derive the state from the latched faults: an emergency stop, else a fault, is final.
+    fn settle_state(&mut self) {
+        use SupervisorState as S;
+        if self.faults.0 & FaultFlags::EMERGENCY_STOP != 0 && self.state != S::Faulted {
+            self.state = S::EmergencyStopped;
+        } else if self.faults.any() && !matches!(self.state, S::Faulted | S::EmergencyStopped) {
+            self.state = S::Faulted;
+        }
     }
 }
+
+/// Zero-output ticks that end a burst: one pulse period (1/f) of the burst's frequency, at
+/// least one tick. A shorter gap may not even drop a pulse on the device (it samples its
+/// set-point once per period), so it is not a rest.
+fn rest_ticks(frequency_hz: f32, dt_s: f64) -> u64 {
+    let per_tick = f64::from(frequency_hz) * dt_s;
+    if per_tick.is_nan() || per_tick <= 0.0 {
+        return 1;
+    }
+    // The slack keeps an exact 1/f (20 Hz at 100 Hz = 5 ticks) from rounding up to 6.
+    ((1.0 / per_tick) - 1e-9).ceil().max(1.0) as u64
+}
+
+#[cfg(test)]
+mod tests;
