@@ -330,12 +330,14 @@ impl Supervisor {
                 self.settle_state();
             }
             self.account_burst(!out.is_zero(), out.frequency_hz());
-            // 7. A normal stop ends once every channel is at zero.
-            if self.state == SupervisorState::RampingDown && out.is_zero() {
-                self.state = SupervisorState::Stopped;
-                self.level_us = [0.0; MAX_CHANNELS];
-                ev |= E::STOPPED;
-            }
+        }
+        // 7. A normal stop ends once every channel is at zero, whatever made it zero (an
+        //    inhibit that does not latch, like the angle window with nothing delivered, must
+        //    not keep the stop from completing).
+        if self.state == SupervisorState::RampingDown && out.is_zero() {
+            self.state = SupervisorState::Stopped;
+            self.level_us = [0.0; MAX_CHANNELS];
+            ev |= E::STOPPED;
         }
 
         if self.faults.0 & !faults_at_start != 0 {

@@ -355,6 +355,30 @@ fn normal_stop_with_zero_output_stops_on_that_tick() {
 }
 
 #[test]
+fn normal_stop_completes_while_an_inhibit_holds_the_output_at_zero() {
+    // Found by the property test: outside the window with nothing delivered, the stop used
+    // to wait for an unblocked tick that never came.
+    let mut h = H::new(&[]);
+    h.sup.request_stop(StopKind::Normal);
+    h.tick(&OFF, &Sensed::fresh(125.0));
+    assert_eq!(h.sup.state(), SupervisorState::Stopped);
+    assert!(!h.sup.faults().any());
+    let none = Sensed {
+        angle_deg: f64::NAN,
+        sample_age_ns: u64::MAX,
+        sensor_fault: false,
+    };
+    let mut h = H::new(&[]);
+    h.sup.request_stop(StopKind::Normal);
+    h.tick(&OFF, &none);
+    assert_eq!(
+        h.sup.state(),
+        SupervisorState::Stopped,
+        "before the first sample"
+    );
+}
+
+#[test]
 fn emergency_stop_zeroes_at_once_and_forever() {
     let mut h = H::new(&[]);
     h.run(&on(300.0), 10);
