@@ -35,7 +35,9 @@
 //! | slew | target differs from the level by more than a step | level moves one step toward it (up and down) | — | `SLEW_LIMITED` |
 //! | burst length | output on, stimulation still asked for, and the burst older than `max_burst_s` | zero at once | `BURST_TOO_LONG` | `BURST_LIMIT` |
 //!
-//! Every new fault bit also raises `FAULT_LATCHED` on the tick it latches. Each event bit has
+//! Every new fault bit also raises `FAULT_LATCHED` on the tick it latches. Rounding a current
+//! down to the device step (41 → 40 mA on a RehaStim) is the device's resolution, not a clamp:
+//! it raises no event (the applied current is in every tick's record). Each event bit has
 //! its own counter in [`SafetyCounters`] (ticks on which it was set).
 //!
 //! **Slew and the device minimum.** The slew limit moves a continuous level per channel; the
