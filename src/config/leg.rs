@@ -82,7 +82,7 @@ impl Default for FatigueParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VoluntaryParams {
-    /// Enable the pulses.
+    /// Enable the random (Poisson) pulses; a non-empty `pulses` schedule replaces them.
     pub enabled: bool,
     /// Poisson arrival rate [1/min].
     pub pulse_rate_per_min: f64,
@@ -92,7 +92,9 @@ pub struct VoluntaryParams {
     pub duration_s: [f64; 2],
     /// Raised-cosine edge time [s].
     pub edge_s: f64,
-    /// A deterministic schedule `[[t_s, nm, dur_s], ...]` replacing the random pulses.
+    /// A deterministic schedule `[[t_s, nm, dur_s], ...]` replacing the random pulses: start
+    /// time [s], plateau moment [N·m] (flexion-positive, so a voluntary extension is negative)
+    /// and whole duration [s], edges included.
     pub pulses: Vec<[f64; 3]>,
 }
 
@@ -243,11 +245,79 @@ impl Default for RienerParams {
     }
 }
 
+/// `leg.thesis.anthropometry`: how the segment prior is estimated (models.md §3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum AnthropometryRoute {
+    /// Route A: Dempster fractions as tabulated by Winter (sex-neutral).
+    #[default]
+    Winter,
+    /// Route B: Zatsiorsky–Seluyanov regressions (male data) with de Leva's shank COM.
+    Zatsiorsky,
+}
+
+/// `[leg.thesis.passive]`: the fuzzy passive model M_p(θ, θ̇) (models.md §3.3). Absent values
+/// are the defaults: centres 5, 45, θ_rest, 105, 125 deg and ±150, ±400 deg/s, K_p 20 N·m, and
+/// the table by collocation of the `riener` passive moments at the centres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ThesisPassiveParams {
+    /// Angle MF centres NB, NS, Z, PS, PB [deg], strictly increasing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub angle_centres_deg: Option<[f64; 5]>,
+    /// Velocity MF centres NB, NS, Z, PS, PB [deg/s], strictly increasing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity_centres_dps: Option<[f64; 5]>,
+    /// Normalised consequents, rows angle NB..PB, columns velocity NB..PB, each in [-1, 1].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub table: Option<[[f64; 5]; 5]>,
+    /// Output gain K_p [N·m].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k_p_nm: Option<f64>,
+}
+
+/// `[leg.thesis.active]`: the fuzzy active model (models.md §3.4). Absent values are the
+/// defaults: T_d 25 ms, T_a 80 ms, 100–500 us, activation centres 0, 0.5, 1, angle centres
+/// 5, 55, 95 deg, unit weights, and table and K_a by collocation of the `riener` moment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ThesisActiveParams {
+    /// Input delay T_d [ms].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delay_ms: Option<f64>,
+    /// Activation time constant T_a [ms].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_a_ms: Option<f64>,
+    /// Recruitment threshold [us].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pw_thr_us: Option<f64>,
+    /// Recruitment saturation [us].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pw_sat_us: Option<f64>,
+    /// Activation MF centres L, M, H, strictly increasing in [0, 1].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub activation_centres: Option<[f64; 3]>,
+    /// Angle MF centres E, I, F [deg], strictly increasing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub angle_centres_deg: Option<[f64; 3]>,
+    /// Normalised extension moments, rows activation L/M/H, columns angle E/I/F, in [0, 1].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub table: Option<[[f64; 3]; 3]>,
+    /// Rule weights in [0, 1], same layout; a rule below 0.05 is pruned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weights: Option<[[f64; 3]; 3]>,
+    /// Output gain K_a [N·m].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k_a_nm: Option<f64>,
+}
+
 /// `[leg.thesis]`: identified thesis-plant parameters (models.md §3, §12). Every field is
 /// optional: absent values come from the anthropometric prior and the collocation defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct ThesisParams {
+    /// Route of the anthropometric prior.
+    pub anthropometry: AnthropometryRoute,
     /// Lumped inertia about the knee J [kg·m²].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub j_kgm2: Option<f64>,
@@ -257,7 +327,161 @@ pub struct ThesisParams {
     /// Anterior foot-offset gravity term G_a [N·m].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub g_a_nm: Option<f64>,
+    /// Rest angle θ_rest from the pendulum test [deg]; the centre of the passive angle MF Z.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rest_deg: Option<f64>,
+    /// Damped period T_n from the pendulum test [s] (for the trajectory controller).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub period_s: Option<f64>,
+    /// Fuzzy passive model.
+    pub passive: ThesisPassiveParams,
+    /// Fuzzy active model.
+    pub active: ThesisActiveParams,
 }
+
+/// Default passive angle MF centres around θ_rest [deg] (models.md §3.3).
+pub const PASSIVE_ANGLE_CENTRES_DEG: [f64; 5] = [5.0, 45.0, f64::NAN, 105.0, 125.0];
+/// Passive angle universe [deg] (models.md §3.3).
+pub const PASSIVE_ANGLE_UNIVERSE_DEG: [f64; 2] = [-10.0, 140.0];
+/// Passive velocity universe [deg/s] (models.md §3.3).
+pub const PASSIVE_VELOCITY_UNIVERSE_DPS: [f64; 2] = [-600.0, 600.0];
+
+fn check_ordered<const N: usize>(
+    c: &mut Checker,
+    key: &str,
+    centres: &[f64; N],
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) {
+    let ok = centres
+        .iter()
+        .all(|v| v.is_finite() && *v >= lo && *v <= hi)
+        && centres.windows(2).all(|w| w[0] < w[1]);
+    if !ok {
+        c.fail(
+            key,
+            format!("{N} strictly increasing values from {lo}{unit} to {hi}{unit}"),
+            format!("{centres:?}"),
+        );
+    }
+}
+
+fn check_table<const R: usize, const C: usize>(
+    c: &mut Checker,
+    key: &str,
+    table: &[[f64; C]; R],
+    lo: f64,
+    hi: f64,
+) {
+    for (i, row) in table.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            c.range(&format!("{key}[{i}][{j}]"), *v, lo, hi, "");
+        }
+    }
+}
+
+impl ThesisParams {
+    fn check(&self, c: &mut Checker) {
+        if let Some(j) = self.j_kgm2 {
+            c.range("leg.thesis.j_kgm2", j, 0.01, 5.0, " kg m^2");
+        }
+        if let Some(g) = self.g_nm {
+            c.range("leg.thesis.g_nm", g, 0.5, 100.0, " Nm");
+        }
+        if let Some(g) = self.g_a_nm {
+            c.range("leg.thesis.g_a_nm", g, -20.0, 20.0, " Nm");
+        }
+        if let Some(p) = self.period_s {
+            c.range("leg.thesis.period_s", p, 0.1, 10.0, " s");
+        }
+        let p = &self.passive;
+        if let Some(r) = self.rest_deg {
+            if p.angle_centres_deg.is_none() {
+                // The rest angle sits between the default NS and PS centres.
+                let (lo, hi) = (PASSIVE_ANGLE_CENTRES_DEG[1], PASSIVE_ANGLE_CENTRES_DEG[3]);
+                if !(r.is_finite() && r > lo && r < hi) {
+                    c.fail(
+                        "leg.thesis.rest_deg",
+                        format!(
+                            "an angle between {lo} and {hi} deg (the neighbouring default MF \
+                             centres), or set leg.thesis.passive.angle_centres_deg too"
+                        ),
+                        format!("{r} deg"),
+                    );
+                }
+            } else {
+                let [lo, hi] = PASSIVE_ANGLE_UNIVERSE_DEG;
+                c.range("leg.thesis.rest_deg", r, lo, hi, " deg");
+            }
+        }
+        if let Some(a) = &p.angle_centres_deg {
+            let [lo, hi] = PASSIVE_ANGLE_UNIVERSE_DEG;
+            check_ordered(c, "leg.thesis.passive.angle_centres_deg", a, lo, hi, " deg");
+        }
+        if let Some(v) = &p.velocity_centres_dps {
+            let [lo, hi] = PASSIVE_VELOCITY_UNIVERSE_DPS;
+            check_ordered(
+                c,
+                "leg.thesis.passive.velocity_centres_dps",
+                v,
+                lo,
+                hi,
+                " deg/s",
+            );
+        }
+        if let Some(t) = &p.table {
+            check_table(c, "leg.thesis.passive.table", t, -1.0, 1.0);
+        }
+        if let Some(k) = p.k_p_nm {
+            c.range("leg.thesis.passive.k_p_nm", k, 0.1, 200.0, " Nm");
+        }
+        let a = &self.active;
+        if let Some(d) = a.delay_ms {
+            c.range("leg.thesis.active.delay_ms", d, 0.0, 200.0, " ms");
+        }
+        if let Some(t) = a.t_a_ms {
+            c.range("leg.thesis.active.t_a_ms", t, 1.0, 2000.0, " ms");
+        }
+        let thr = a.pw_thr_us.unwrap_or(THESIS_PW_THR_US);
+        if let Some(v) = a.pw_thr_us {
+            c.range("leg.thesis.active.pw_thr_us", v, 0.0, 999.0, " us");
+        }
+        let sat = a.pw_sat_us.unwrap_or(THESIS_PW_SAT_US);
+        if thr.is_finite() && !(sat.is_finite() && sat > thr && sat <= 1000.0) {
+            c.fail(
+                if a.pw_sat_us.is_some() {
+                    "leg.thesis.active.pw_sat_us"
+                } else {
+                    "leg.thesis.active.pw_thr_us"
+                },
+                format!("pw_thr_us < pw_sat_us <= 1000 us (pw_thr_us = {thr}, pw_sat_us = {sat})"),
+                format!("{sat} us"),
+            );
+        }
+        if let Some(m) = &a.activation_centres {
+            check_ordered(c, "leg.thesis.active.activation_centres", m, 0.0, 1.0, "");
+        }
+        if let Some(m) = &a.angle_centres_deg {
+            let [lo, hi] = PASSIVE_ANGLE_UNIVERSE_DEG;
+            check_ordered(c, "leg.thesis.active.angle_centres_deg", m, lo, hi, " deg");
+        }
+        if let Some(t) = &a.table {
+            check_table(c, "leg.thesis.active.table", t, 0.0, 1.0);
+        }
+        if let Some(w) = &a.weights {
+            check_table(c, "leg.thesis.active.weights", w, 0.0, 1.0);
+        }
+        if let Some(k) = a.k_a_nm {
+            c.range("leg.thesis.active.k_a_nm", k, 0.01, 1000.0, " Nm");
+        }
+    }
+}
+
+/// Default recruitment threshold of the thesis active model [us] (models.md §3.4).
+pub const THESIS_PW_THR_US: f64 = 100.0;
+/// Default recruitment saturation of the thesis active model [us] (models.md §3.4).
+pub const THESIS_PW_SAT_US: f64 = 500.0;
 
 /// `[leg.sensor]`: the simulated goniometer chain (models.md §10).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -413,6 +637,23 @@ impl LegConfig {
                 );
             }
             c.range("leg.spasticity.voluntary.edge_s", v.edge_s, 0.0, 1.0, " s");
+            for (i, &[t, nm, dur]) in v.pulses.iter().enumerate() {
+                let key = format!("leg.spasticity.voluntary.pulses[{i}]");
+                if !(t.is_finite()
+                    && t >= 0.0
+                    && nm.is_finite()
+                    && nm.abs() <= 100.0
+                    && dur.is_finite()
+                    && dur > 0.0
+                    && dur <= 10.0)
+                {
+                    c.fail(
+                        &key,
+                        "[t_s >= 0, moment_nm within +-100 (negative = extension), 0 < dur_s <= 10]",
+                        format!("[{t}, {nm}, {dur}]"),
+                    );
+                }
+            }
         }
         let r = &self.riener;
         c.range("leg.riener.mass_kg", r.mass_kg, 0.5, 20.0, " kg");
@@ -460,14 +701,90 @@ impl LegConfig {
             c.range("leg.sensor.stuck_after_s", t, 0.0, 86_400.0, " s");
         }
         c.range("leg.sensor.artefact_deg", s.artefact_deg, 0.0, 90.0, " deg");
-        if let Some(j) = self.thesis.j_kgm2 {
-            c.range("leg.thesis.j_kgm2", j, 0.01, 5.0, " kg m^2");
-        }
-        if let Some(g) = self.thesis.g_nm {
-            c.range("leg.thesis.g_nm", g, 0.5, 100.0, " Nm");
-        }
-        if let Some(g) = self.thesis.g_a_nm {
-            c.range("leg.thesis.g_a_nm", g, -20.0, 20.0, " Nm");
-        }
+        self.thesis.check(c);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::config::Config;
+
+    fn load(leg: &str) -> Result<Config, crate::config::ConfigError> {
+        Config::from_text(
+            &format!("[subject]\nid = \"t\"\n{leg}"),
+            "t.toml",
+            std::path::Path::new("."),
+            &[],
+        )
+    }
+
+    fn failing_key(leg: &str) -> String {
+        load(leg).expect_err("invalid").key.unwrap_or_default()
+    }
+
+    const FULL: &str = "[leg]\nplant = \"thesis\"\n[leg.thesis]\nanthropometry = \"zatsiorsky\"\n\
+        j_kgm2 = 0.35\ng_nm = 10.5\ng_a_nm = 0.2\nrest_deg = 87.5\nperiod_s = 1.08\n\
+        [leg.thesis.passive]\nangle_centres_deg = [4.0, 40.0, 87.5, 104.0, 126.0]\n\
+        velocity_centres_dps = [-420.0, -140.0, 0.0, 140.0, 420.0]\n\
+        table = [[0.5, 0.4, 0.3, 0.2, 0.1], [0.2, 0.1, 0.0, -0.1, -0.2], \
+                 [0.2, 0.05, 0.0, -0.05, -0.2], [0.1, 0.0, -0.1, -0.2, -0.3], \
+                 [-0.5, -0.6, -0.7, -0.8, -0.9]]\nk_p_nm = 18.0\n\
+        [leg.thesis.active]\ndelay_ms = 30.0\nt_a_ms = 90.0\npw_thr_us = 110.0\n\
+        pw_sat_us = 420.0\nactivation_centres = [0.0, 0.4, 1.0]\n\
+        angle_centres_deg = [8.0, 60.0, 100.0]\n\
+        table = [[0.0, 0.0, 0.0], [0.1, 0.5, 0.3], [0.3, 1.0, 0.7]]\n\
+        weights = [[1, 1, 1], [1, 0.8, 1], [0.02, 1, 1]]\nk_a_nm = 35.0\n";
+
+    #[test]
+    fn a_complete_identified_thesis_section_loads_and_round_trips() {
+        let cfg = load(FULL).expect("valid");
+        let t = &cfg.leg.thesis;
+        assert_eq!(t.anthropometry, super::AnthropometryRoute::Zatsiorsky);
+        assert_eq!(t.passive.k_p_nm, Some(18.0));
+        assert_eq!(t.active.weights.map(|w| w[2][0]), Some(0.02));
+        let again = Config::from_text(
+            &cfg.effective_toml(),
+            "again.toml",
+            std::path::Path::new("."),
+            &[],
+        )
+        .expect("effective config reloads");
+        assert_eq!(again.leg, cfg.leg);
+    }
+
+    #[test]
+    fn thesis_values_out_of_range_name_their_key() {
+        let bad_cell = FULL.replace("[0.1, 0.5, 0.3]", "[0.1, 1.5, 0.3]");
+        assert_eq!(failing_key(&bad_cell), "leg.thesis.active.table[1][1]");
+        let unordered = FULL.replace("[8.0, 60.0, 100.0]", "[8.0, 60.0, 50.0]");
+        assert_eq!(
+            failing_key(&unordered),
+            "leg.thesis.active.angle_centres_deg"
+        );
+        let sat = FULL.replace("pw_sat_us = 420.0", "pw_sat_us = 100.0");
+        assert_eq!(failing_key(&sat), "leg.thesis.active.pw_sat_us");
+        assert_eq!(
+            failing_key("[leg.thesis]\nrest_deg = 120.0\n"),
+            "leg.thesis.rest_deg",
+            "outside the default NS..PS centres"
+        );
+        assert_eq!(
+            failing_key(
+                "[leg.thesis.passive]\ntable = [[2, 0, 0, 0, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]\n"
+            ),
+            "leg.thesis.passive.table[0][0]"
+        );
+        assert!(
+            load("[leg.thesis.passive]\ntable = [[0, 0, 0, 0]]\n").is_err(),
+            "shape"
+        );
+    }
+
+    #[test]
+    fn voluntary_schedule_entries_are_checked() {
+        let ok = "[leg]\nspasticity = { voluntary = { pulses = [[1.0, -8.0, 0.3]] } }\n";
+        assert!(load(ok).is_ok());
+        let bad = "[leg]\nspasticity = { voluntary = { pulses = [[1.0, -8.0, 0.3], [2.0, -8.0, 0.0]] } }\n";
+        assert_eq!(failing_key(bad), "leg.spasticity.voluntary.pulses[1]");
     }
 }

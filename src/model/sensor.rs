@@ -1,11 +1,17 @@
-//! The simulated goniometer chain (models.md §10): angle → volts → ADC counts, with noise,
-//! bias, gain error, dropouts, a stuck sensor and stimulation artefacts, all from the leg's
-//! one seeded PRNG.
+//! The simulated goniometer chain (models.md §10, devices.md §4.6–4.7): true angle → gain
+//! error, bias, Gaussian noise and stimulation artefact → K800-style volts → ADC counts
+//! (rounded and clamped, so the rails appear at the ends of the range) → the volts a DAQ
+//! driver would report. Fault injection: dropouts (a lost sample) and a stuck sensor (the
+//! reading freezes from `stuck_after_s` on).
+//!
+//! Randomness comes from the sensor stream of the leg's one generator ([`super::rng`]); the
+//! draw order per sample (dropout, then noise) is part of the recording format. Owns no plant
+//! state; allocates nothing per reading. Angles in degrees, voltages in volts.
 
 use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 
+use super::rng::{STREAM_SENSOR, leg_rng, uniform01};
 use crate::config::Config;
 
 /// One simulated ADC reading.
@@ -31,6 +37,7 @@ pub struct SimSensor {
     vref_v: f64,
     dropout_prob: f64,
     stuck_after_s: Option<f64>,
+    artefact_deg: f64,
     stuck: Option<SensorReading>,
 }
 
@@ -40,7 +47,7 @@ impl SimSensor {
     pub fn new(cfg: &Config) -> Self {
         let s = &cfg.leg.sensor;
         Self {
-            rng: ChaCha8Rng::seed_from_u64(cfg.leg.seed),
+            rng: leg_rng(cfg.leg.seed, STREAM_SENSOR),
             noise_deg: cfg.leg.noise_deg,
             bias_deg: s.bias_deg,
             gain_error: s.gain_error,
@@ -50,21 +57,20 @@ impl SimSensor {
             vref_v: s.vref_v,
             dropout_prob: s.dropout_prob,
             stuck_after_s: s.stuck_after_s,
+            artefact_deg: s.artefact_deg,
             stuck: None,
         }
     }
 
-    /// Read the sensor for a true angle at time `t_s`.
-    pub fn read(&mut self, true_deg: f64, t_s: f64, _stimulating: bool) -> SensorReading {
-        if self.dropout_prob > 0.0 {
-            let u = (self.rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-            if u < self.dropout_prob {
-                return SensorReading {
-                    counts: 0,
-                    volts: f64::NAN,
-                    lost: true,
-                };
-            }
+    /// Read the sensor for a true angle at time `t_s`; `on_pulse` says the sample coincides
+    /// with a stimulation pulse (it then carries the `artefact_deg` spike).
+    pub fn read(&mut self, true_deg: f64, t_s: f64, on_pulse: bool) -> SensorReading {
+        if self.dropout_prob > 0.0 && uniform01(&mut self.rng) < self.dropout_prob {
+            return SensorReading {
+                counts: 0,
+                volts: f64::NAN,
+                lost: true,
+            };
         }
         if let Some(r) = self.stuck {
             return r;
@@ -74,7 +80,9 @@ impl SimSensor {
         } else {
             0.0
         };
-        let meas = (1.0 + self.gain_error) * true_deg + self.bias_deg + self.noise_deg * noise;
+        let artefact = if on_pulse { self.artefact_deg } else { 0.0 };
+        let meas =
+            (1.0 + self.gain_error) * true_deg + self.bias_deg + self.noise_deg * noise + artefact;
         let volts = (meas - self.offset_deg) / self.gain_deg_per_v;
         let counts = (volts / self.vref_v * self.full_scale)
             .round()
@@ -90,5 +98,96 @@ impl SimSensor {
             self.stuck = Some(reading);
         }
         reading
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sensor(extra: &str) -> SimSensor {
+        let cfg = Config::from_text(
+            &format!("[subject]\nid = \"s\"\n[leg]\n{extra}"),
+            "s.toml",
+            std::path::Path::new("."),
+            &[],
+        )
+        .expect("valid");
+        SimSensor::new(&cfg)
+    }
+
+    fn degrees(r: &SensorReading) -> f64 {
+        // The demo calibration: θ = 60·V − 60.
+        60.0 * r.volts - 60.0
+    }
+
+    #[test]
+    fn angle_becomes_quantised_counts_through_the_k800_scale() {
+        let mut s = sensor("noise_deg = 0.0\n");
+        let r = s.read(30.0, 0.0, false);
+        // 1.5 V of 4.096 V on 12 bits.
+        assert_eq!(r.counts, 1500);
+        assert!(
+            (degrees(&r) - 30.0).abs() < 0.06 / 2.0 + 1e-9,
+            "half an LSB"
+        );
+        assert!(!r.lost);
+    }
+
+    #[test]
+    fn out_of_range_angles_clamp_to_the_rails() {
+        let mut s = sensor("noise_deg = 0.0\n");
+        let high = s.read(200.0, 0.0, false);
+        assert_eq!(high.counts, 4095);
+        assert!(high.volts >= 3.95);
+        let low = s.read(-70.0, 0.0, false);
+        assert_eq!(low.counts, 0);
+        assert_eq!(low.volts, 0.0);
+        assert_eq!(
+            s.read(f64::NAN, 0.0, false).counts,
+            0,
+            "NaN reads as the low rail"
+        );
+    }
+
+    #[test]
+    fn bias_gain_error_and_artefact_shift_the_reading() {
+        let mut s = sensor(
+            "noise_deg = 0.0\n[leg.sensor]\nbias_deg = 2.0\ngain_error = 0.1\nartefact_deg = 5.0\n",
+        );
+        let r = s.read(40.0, 0.0, false);
+        assert!((degrees(&r) - 46.0).abs() < 0.04, "{}", degrees(&r));
+        let spike = s.read(40.0, 0.0, true);
+        assert!((degrees(&spike) - 51.0).abs() < 0.04);
+    }
+
+    #[test]
+    fn noise_has_the_configured_spread_and_a_pinned_sequence() {
+        let mut s = sensor("noise_deg = 0.2\n[leg.sensor]\nadc_bits = 24\n");
+        let first = s.read(30.0, 0.0, false);
+        // Pinned: seed 1, sensor stream, StandardNormal of rand_distr 0.6.0 (models.md §10).
+        assert_eq!(first.counts, PINNED_FIRST_COUNTS);
+        let n = 20_000;
+        let xs: Vec<f64> = (0..n).map(|_| degrees(&s.read(30.0, 0.0, false))).collect();
+        let mean = xs.iter().sum::<f64>() / f64::from(n);
+        let sd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / f64::from(n - 1)).sqrt();
+        assert!((mean - 30.0).abs() < 0.01, "{mean}");
+        assert!((sd - 0.2).abs() < 0.01, "{sd}");
+    }
+
+    /// First 24-bit reading of 30° with σ = 0.2° and seed 1.
+    const PINNED_FIRST_COUNTS: u32 = 6_140_793;
+
+    #[test]
+    fn dropouts_lose_samples_and_a_stuck_sensor_freezes() {
+        let mut s = sensor("[leg.sensor]\ndropout_prob = 1.0\n");
+        assert!(s.read(30.0, 0.0, false).lost);
+        let mut s = sensor("noise_deg = 0.0\n[leg.sensor]\nstuck_after_s = 1.0\n");
+        assert_eq!(s.read(30.0, 0.5, false).counts, 1500);
+        let frozen = s.read(31.0, 1.0, false);
+        assert_eq!(s.read(80.0, 2.0, false), frozen);
+        let mut s = sensor("[leg.sensor]\ndropout_prob = 0.25\n");
+        let lost = (0..4000).filter(|_| s.read(30.0, 0.0, false).lost).count();
+        assert!((900..1100).contains(&lost), "{lost}");
     }
 }
