@@ -380,7 +380,10 @@ fn production_equilibrium_matches_the_reference_within_1e_6_rad() {
     let leg = SimLeg::new(&cfg).expect("leg");
     let q_prod = leg.plant().passive_equilibrium_rad();
     let q_ref = ref_equilibrium();
-    eprintln!("equilibrium: production {q_prod:.12} rad, reference {q_ref:.12} rad");
+    eprintln!(
+        "equilibrium: production {q_prod:.12} rad, reference {q_ref:.12} rad, difference {:.1e} rad",
+        q_prod - q_ref
+    );
     assert!((q_prod - q_ref).abs() < 1e-6, "{:.3e}", q_prod - q_ref);
     assert!(
         (leg.truth().angle_deg.to_radians() - q_prod).abs() < 1e-12,
@@ -458,20 +461,25 @@ const PULSES: [[f64; 3]; 3] = [[12.3, -8.0, 0.4], [31.72, -6.0, 0.3], [47.05, -1
 
 #[test]
 fn production_matches_the_reference_over_60_s_with_fatigue_spasticity_and_pulses() {
-    let cfg = config("fmax_scale = 0.45\nfatigue = true\nspasticity = true\n");
-    let p = RefParams {
-        fmax_scale: 0.45,
-        tau_d: 0.025,
-        fatigue: true,
-        reflex: true,
-        pulses: &PULSES,
-    };
-    let q0 = ref_equilibrium();
-    let (err, _, _) = compare(&cfg, p, q0, 60.0, &ticked(reference_bursts()));
-    eprintln!(
-        "60 s reference bursts with fatigue, reflex and 3 voluntary pulses: max |error| {err:.2e} deg"
-    );
-    assert!(err < TRAJECTORY_TOL_DEG, "{err}");
+    for reflex in [true, false] {
+        let spasticity = if reflex { "true" } else { "false" };
+        let cfg = config(&format!(
+            "fmax_scale = 0.45\nfatigue = true\nspasticity = {spasticity}\n"
+        ));
+        let p = RefParams {
+            fmax_scale: 0.45,
+            tau_d: 0.025,
+            fatigue: true,
+            reflex,
+            pulses: &PULSES,
+        };
+        let q0 = ref_equilibrium();
+        let (err, _, _) = compare(&cfg, p, q0, 60.0, &ticked(reference_bursts()));
+        eprintln!(
+            "60 s reference bursts, fatigue, 3 voluntary pulses, reflex {spasticity}: max |error| {err:.2e} deg"
+        );
+        assert!(err < TRAJECTORY_TOL_DEG, "{err}");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -572,6 +580,16 @@ fn riener_figures_are_pinned() {
     );
     let _ = writeln!(out, "drop from 3 deg, released at rest (30 s at 1 kHz):");
     drop_table(&mut out, f);
+    let spastic = simulate_pendulum_test(
+        &config("fmax_scale = 0.45\nspasticity = true\n"),
+        &PendulumTest::default(),
+    )
+    .expect("drop");
+    let _ = writeln!(
+        out,
+        "the same drop with the default reflex (spasticity = true):"
+    );
+    drop_table(&mut out, &spastic.figures);
 
     let map_1 = pw_map(&cfg);
     let map_045 = pw_map(&config("fmax_scale = 0.45\n"));
@@ -625,6 +643,15 @@ fn riener_figures_are_pinned() {
         2e-3,
     );
     close("R2", f.relaxation_index.expect("R2"), 1.4479, 1e-3);
+    let sf = &spastic.figures;
+    assert_eq!(sf.oscillations, 3);
+    close("spastic R2", sf.relaxation_index.expect("R2"), 1.0735, 1e-3);
+    close(
+        "spastic 1st flexion peak [deg]",
+        sf.flexion_peaks[0].angle_deg,
+        94.6558,
+        1e-3,
+    );
     // Literature plausibility (§11.4): period within 0.8–1.4 s, at least 3 oscillations.
     assert!((0.8..1.4).contains(&f.period_s.unwrap_or(0.0)) && f.oscillations >= 3);
 
@@ -730,5 +757,42 @@ fn thesis_figures_are_pinned() {
     }
     for (got, want) in fit.iter().zip([0.7542, 0.6815, 0.6536]) {
         close("fitness", got[0], want, 2e-4);
+    }
+}
+
+#[test]
+fn the_demo_release_from_10_deg_swings_visibly_inside_the_plausible_range() {
+    for plant in ["riener", "thesis"] {
+        let mut cfg = Config::demo().expect("demo config");
+        cfg.leg.plant = match plant {
+            "riener" => fesd::config::PlantKind::Riener,
+            _ => fesd::config::PlantKind::Thesis,
+        };
+        let mut leg = SimLeg::new(&cfg).expect("leg");
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut v_lo, mut v_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for _ in 0..2000 {
+            leg.advance(TICK_S, &PlantInput::default());
+            let a = leg.truth().angle_deg;
+            lo = lo.min(a);
+            hi = hi.max(a);
+            let r = leg.read_sensor(false);
+            if !r.lost {
+                v_lo = v_lo.min(r.volts);
+                v_hi = v_hi.max(r.volts);
+            }
+        }
+        eprintln!(
+            "demo release ({plant}): angle {lo:.1}..{hi:.1} deg, sensor {v_lo:.3}..{v_hi:.3} V"
+        );
+        assert!(hi - lo > 60.0, "{plant}: a visible swing");
+        assert!(
+            lo >= -10.0 && hi <= 130.0,
+            "{plant}: inside the plausible range"
+        );
+        assert!(
+            v_lo > 0.05 && v_hi < 3.95,
+            "{plant}: never at a sensor rail"
+        );
     }
 }

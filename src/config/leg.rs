@@ -537,7 +537,7 @@ pub struct LegConfig {
     pub noise_deg: f64,
     /// Seed of the simulated leg's one PRNG (noise, disturbances).
     pub seed: u64,
-    /// Largest integration step [ms].
+    /// Largest integration step [ms], at most 1 (models.md §1).
     pub step_ms: f64,
     /// Stimulator channel (1-based) that drives the quadriceps; default the first configured.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -576,7 +576,8 @@ impl LegConfig {
         }
         c.range("leg.fmax_scale", self.fmax_scale, 0.0, 3.0, "");
         c.range("leg.noise_deg", self.noise_deg, 0.0, 10.0, " deg");
-        c.range("leg.step_ms", self.step_ms, 0.01, 5.0, " ms");
+        // RK4 with h <= 1 ms (models.md §1).
+        c.range("leg.step_ms", self.step_ms, 0.01, 1.0, " ms");
         if let Some(ch) = self.quadriceps_channel
             && !channels.contains(&ch)
         {

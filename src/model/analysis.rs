@@ -6,7 +6,7 @@
 //! Not on the rt path: these functions allocate their result vectors freely. Angles in
 //! degrees (knee flexion, 0 = full extension), times in seconds from the first sample.
 
-use super::{AnyPlant, Disturbance, Plant, PlantBuildError, PlantInput, integrator};
+use super::{AnyPlant, Disturbance, Plant, PlantBuildError, PlantInput};
 use crate::config::Config;
 
 /// Settling band and oscillation threshold of models.md §11.2 [deg].
@@ -331,16 +331,13 @@ pub fn simulate_pendulum_test(
     plant.reset(test.release_deg.to_radians(), 0.0);
     let dt = 1.0 / test.sample_rate_hz;
     let n_samples = (test.duration_s * test.sample_rate_hz).round() as usize + 1;
-    let n_sub = integrator::substeps(dt, cfg.leg.step_ms * 1e-3);
-    let h = dt / n_sub as f64;
+    let h_max = cfg.leg.step_ms * 1e-3;
     let off = PlantInput::default();
     let mut t_s = Vec::with_capacity(n_samples);
     let mut angle_deg = Vec::with_capacity(n_samples);
     for k in 0..n_samples {
         if k > 0 {
-            for _ in 0..n_sub {
-                plant.step(&off, h);
-            }
+            plant.advance(&off, dt, h_max);
         }
         t_s.push(k as f64 * dt);
         angle_deg.push(plant.output().q_rad.to_degrees());
@@ -410,11 +407,7 @@ pub fn steady_angle_deg(
     plant.core_mut().set_disturbance(Disturbance::none());
     let q_eq = plant.passive_equilibrium_rad();
     plant.reset(q_eq, 0.0);
-    let h = cfg.leg.step_ms * 1e-3;
-    let n = (hold_s / h).round() as u64;
-    for _ in 0..n {
-        plant.step(u, h);
-    }
+    plant.advance(u, hold_s, cfg.leg.step_ms * 1e-3);
     let o = plant.output();
     Ok((o.q_rad.to_degrees(), o.qd_rad_s.to_degrees()))
 }

@@ -149,6 +149,19 @@ pub trait Plant: Send {
     fn kind(&self) -> PlantKind;
     /// Inertia about the knee J [kg·m²].
     fn inertia_kgm2(&self) -> f64;
+
+    /// Integrate over `dt_s` with `u` held, in n = ceil(dt / h_max) equal RK4 substeps
+    /// (models.md §1): the way to step a plant by a loop tick or a recording's sample period.
+    fn advance(&mut self, u: &PlantInput, dt_s: f64, h_max_s: f64) {
+        if !(dt_s > 0.0 && dt_s.is_finite() && h_max_s > 0.0) {
+            return;
+        }
+        let n = integrator::substeps(dt_s, h_max_s);
+        let h = dt_s / n as f64;
+        for _ in 0..n {
+            self.step(u, h);
+        }
+    }
 }
 
 /// The configured plant, without dynamic dispatch.
@@ -292,11 +305,7 @@ impl SimLeg {
             return;
         }
         let t0 = self.plant.time_s();
-        let n = integrator::substeps(dt_s, self.step_max_s);
-        let h = dt_s / n as f64;
-        for _ in 0..n {
-            self.plant.step(u, h);
-        }
+        self.plant.advance(u, dt_s, self.step_max_s);
         self.pulses.advance(t0, self.plant.time_s(), u);
     }
 
