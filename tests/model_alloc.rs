@@ -11,7 +11,7 @@ static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
 
 use fesd::config::Config;
 use fesd::model::analysis::BurstPattern;
-use fesd::model::{AnyPlant, Plant, PlantInput, SimLeg};
+use fesd::model::{AnyPlant, Plant, PlantInput, SimLeg, ThesisPlant};
 
 fn config(plant: &str, fatigue: &str) -> Config {
     let text = format!(
@@ -111,4 +111,24 @@ fn sim_leg_ticks_allocate_nothing_at_100_hz_and_1_khz() {
         assert_eq!(n, 0, "{plant} at {rate_hz} Hz: {n} allocations");
         assert!(lost > 0 && sum > 0, "dropouts and readings happened");
     }
+}
+
+#[test]
+fn swapping_thesis_genes_and_resetting_allocates_nothing() {
+    let cfg = config("thesis", "true");
+    let mut p = ThesisPlant::new(&cfg).expect("plant");
+    let base = *p.model();
+    let (n, ()) = counting_alloc::allocations_during(|| {
+        for i in 0..50u32 {
+            let mut m = base;
+            m.active.delay_s = 0.01 + 0.001 * f64::from(i);
+            m.passive.table[2][2] += 0.001;
+            p.set_model(m);
+            p.reset(0.1, 0.0);
+            for _ in 0..200 {
+                p.step(&BURSTS.input_at(0.0), 0.001);
+            }
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations");
 }

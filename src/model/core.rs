@@ -22,7 +22,7 @@ pub const Q: usize = 0;
 pub const QD: usize = 1;
 
 /// What a plant's derivative may read besides its state, constant over one RK4 step.
-pub struct Env<'a> {
+pub(crate) struct Env<'a> {
     /// The delayed stimulation input in force.
     pub input: &'a DelayedInput,
     /// The plant's muscle drive for that input (its [`Dynamics::drive`]).
@@ -57,7 +57,7 @@ impl Env<'_> {
 }
 
 /// A plant's equations.
-pub trait Dynamics<const N: usize> {
+pub(crate) trait Dynamics<const N: usize> {
     /// The muscle drive (the input to the activation dynamics) of a delayed input.
     fn drive(&self, input: &DelayedInput) -> f64;
     /// x' at time `t_s`.
@@ -80,7 +80,7 @@ impl Core {
     /// Machinery for a plant with input delay `delay_s` stepped at up to `h_max_s`, with the
     /// fatigue, spasticity and disturbances of `leg`.
     #[must_use]
-    pub fn new(delay_s: f64, h_max_s: f64, leg: &LegConfig) -> Self {
+    pub(crate) fn new(delay_s: f64, h_max_s: f64, leg: &LegConfig) -> Self {
         let reflex = Reflex::from_config(&leg.spasticity);
         let history_delay_s = reflex.map_or(0.0, |r| r.delay_s);
         Self {
@@ -93,6 +93,11 @@ impl Core {
         }
     }
 
+    /// Change the input delay (identification genes); forgets pending input changes.
+    pub(crate) fn set_input_delay(&mut self, delay_s: f64) {
+        self.delay.set_delay(delay_s);
+    }
+
     /// Replace the disturbance source (tests, scenario tools).
     pub fn set_disturbance(&mut self, d: Disturbance) {
         self.disturbance = d;
@@ -100,7 +105,7 @@ impl Core {
     }
 
     /// Back to time 0 at rest with velocity `qd0` (no stimulation pending, pulses restarted).
-    pub fn reset(&mut self, qd0_rad_s: f64) {
+    pub(crate) fn reset(&mut self, qd0_rad_s: f64) {
         self.t_s = 0.0;
         self.delay.reset();
         self.history.reset(0.0, qd0_rad_s);
@@ -145,7 +150,7 @@ impl Core {
 
     /// Advance `x` by `h_s` with `u` applied from now on (zero-order hold), splitting the step
     /// at every delayed input change and pulse corner inside it.
-    pub fn step<const N: usize, D: Dynamics<N>>(
+    pub(crate) fn step<const N: usize, D: Dynamics<N>>(
         &mut self,
         x: &mut [f64; N],
         u: &PlantInput,

@@ -22,6 +22,12 @@ pub const TIME_EPS_S: f64 = 1e-9;
 /// Queue entries per largest step: a plant stepped at a quarter of `leg.step_ms` with a new input
 /// every step still never coalesces.
 const CHANGES_PER_MAX_STEP: f64 = 4.0;
+/// Input changes per second the queue is never sized beyond: four per tick of the fastest loop
+/// (`loop.rate_hz` ≤ 2000, architecture.md §8).
+const CHANGES_PER_S_MAX: f64 = 8000.0;
+/// Longest delay the queue is sized for at least [s]: the largest `delay_ms` the configuration
+/// accepts, so identification can change the delay without reallocating.
+pub const DELAY_SIZED_S: f64 = 0.2;
 /// Extra entries on top of the computed need.
 const CAPACITY_MARGIN: usize = 16;
 
@@ -60,12 +66,12 @@ pub struct InputDelay {
 }
 
 impl InputDelay {
-    /// A queue for delay `delay_s`, sized for a plant stepped no faster than a quarter of
-    /// `h_max_s`.
+    /// A queue for delay `delay_s` (and any delay up to [`DELAY_SIZED_S`]), sized for a plant
+    /// given a new input at most every quarter of `h_max_s`.
     #[must_use]
     pub fn new(delay_s: f64, h_max_s: f64) -> Self {
-        let per_s = CHANGES_PER_MAX_STEP / h_max_s.max(1e-6);
-        let cap = (delay_s.max(0.0) * per_s).ceil() as usize + CAPACITY_MARGIN;
+        let per_s = (CHANGES_PER_MAX_STEP / h_max_s.max(1e-6)).min(CHANGES_PER_S_MAX);
+        let cap = (delay_s.max(DELAY_SIZED_S) * per_s).ceil() as usize + CAPACITY_MARGIN;
         Self {
             delay_s: delay_s.max(0.0),
             times_s: vec![0.0; cap],
@@ -85,6 +91,12 @@ impl InputDelay {
         self.last_pushed = PlantInput::default();
         self.current = DelayedInput::default();
         self.coalesced = 0;
+    }
+
+    /// Change the delay; pending changes are forgotten (call at a reset).
+    pub fn set_delay(&mut self, delay_s: f64) {
+        self.delay_s = delay_s.max(0.0);
+        self.reset();
     }
 
     /// The transport delay [s].

@@ -269,9 +269,11 @@ impl PulseClock {
             self.next_s = self.last_s + period_s;
         }
         self.period_s = period_s;
-        while self.next_s <= t1_s + TIME_EPS_S {
-            self.last_s = self.next_s;
-            self.next_s += period_s;
+        if self.next_s <= t1_s + TIME_EPS_S {
+            // Jump over every pulse in (next, t1] at once: the cost does not grow with f.
+            let k = ((t1_s + TIME_EPS_S - self.next_s) / period_s).floor();
+            self.last_s = self.next_s + k * period_s;
+            self.next_s = self.last_s + period_s;
         }
     }
 

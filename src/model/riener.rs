@@ -458,6 +458,18 @@ impl RienerPlant {
         &self.model
     }
 
+    /// Replace the model in place (`identify passive --model riener`, no allocation): the
+    /// input delay follows τ_d (pending inputs are forgotten) and the equilibrium is
+    /// recomputed (it stays the old one if the new model has none on [1.0, 1.9] rad). Call
+    /// [`Plant::reset`] afterwards.
+    pub fn set_model(&mut self, model: RienerModel) {
+        self.model = model;
+        self.core.set_input_delay(model.delay_s);
+        if let Some(q) = self.model.passive_equilibrium_rad() {
+            self.q_eq_rad = q;
+        }
+    }
+
     /// The shared machinery (delay queue, disturbances; diagnostics and scenario tools).
     #[must_use]
     pub fn core(&self) -> &Core {

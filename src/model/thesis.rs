@@ -365,11 +365,12 @@ impl ThesisPlant {
         &self.model
     }
 
-    /// Replace the model in place (identification). The input delay keeps the length it was
-    /// built with; the equilibrium is recomputed (it stays the old one if the new model has
-    /// none on [1.0, 1.9] rad). Call [`Plant::reset`] afterwards.
+    /// Replace the model in place (identification, no allocation): the input delay follows
+    /// T_d (pending inputs are forgotten) and the equilibrium is recomputed (it stays the old
+    /// one if the new model has none on [1.0, 1.9] rad). Call [`Plant::reset`] afterwards.
     pub fn set_model(&mut self, model: ThesisModel) {
         self.model = model;
+        self.core.set_input_delay(model.active.delay_s);
         if let Some(q) = self.model.passive_equilibrium_rad() {
             self.q_eq_rad = q;
         }
@@ -606,6 +607,29 @@ mod tests {
             (-15.0..0.0).contains(&deg) && dps.abs() < 1e-3,
             "{deg} {dps}"
         );
+    }
+
+    #[test]
+    fn set_model_swaps_genes_in_place_including_the_delay() {
+        let mut p = ThesisPlant::new(&cfg()).expect("plant");
+        let mut m = *p.model();
+        m.active.delay_s = 0.040;
+        m.k_p_nm *= 1.5;
+        p.set_model(m);
+        let q0 = p.passive_equilibrium_rad();
+        p.reset(q0, 0.0);
+        let u = PlantInput {
+            pw_us: 300.0,
+            frequency_hz: 20.0,
+            current_ma: 40.0,
+        };
+        for _ in 0..40 {
+            p.step(&u, 0.001);
+        }
+        assert_eq!(p.output().activation, 0.0, "nothing before 40 ms");
+        p.step(&u, 0.001);
+        assert!(p.output().activation > 0.0);
+        assert_eq!(p.model().k_p_nm, 1.5 * PASSIVE_K_P_NM);
     }
 
     #[test]
