@@ -5,6 +5,7 @@
 //! 2 usage or configuration error; 3 stopped by the operator; 4 emergency stop.
 
 mod check;
+mod fis;
 mod simulate;
 
 use std::path::PathBuf;
@@ -45,6 +46,8 @@ pub enum Command {
     Check(ConfigArgs),
     /// The configured session on the simulated leg, as fast as the CPU allows.
     Simulate(SimulateArgs),
+    /// Evaluate, plot, show or convert a fuzzy system (.fis, .fll, .toml).
+    Fis(fis::FisArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -161,6 +164,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
     match cli.command {
         Some(Command::Check(args)) => check::run(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
+        Some(Command::Fis(args)) => fis::run(&args),
         Some(Command::Run(args)) => run_session(&args),
         None => run_session(&cli.run),
     }

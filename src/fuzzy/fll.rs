@@ -11,8 +11,8 @@
 //! aggregation (as fuzzylite 6 does; pyfuzzylite 8 instead aggregates repeated terms).
 //! Differences: inputs are always clamped to their range (models.md §4), whatever
 //! `lock-range` says. Rejected with a clear message: disabled blocks, `lock-previous: true`,
-//! hedges other than `not`, parentheses or mixed `and`/`or` in one rule, a variable twice in
-//! one rule, term types beyond [`super::FLL_MF_NAMES`], `Constant` and `Linear`, activation
+//! hedges other than `not`, `not` in a consequent, parentheses or mixed `and`/`or` in one
+//! rule, a variable twice in one rule, term types beyond [`super::FLL_MF_NAMES`], `Constant` and `Linear`, activation
 //! methods other than `General`, operators MATLAB does not have.
 
 use super::builder::FisBuilder;
@@ -381,6 +381,11 @@ impl Parser<'_> {
                 let Some(params) = params else {
                     return Err(bad("numeric term parameters"));
                 };
+                if v.terms.iter().any(|t| t.name == name) {
+                    return Err(err(FisParseErrorKind::DuplicateKey {
+                        key: format!("term {name}"),
+                    }));
+                }
                 v.terms.push(RawTerm {
                     name: name.to_string(),
                     kind: kind.to_string(),
@@ -791,6 +796,15 @@ impl Parser<'_> {
         let mut i = 0;
         loop {
             let (var, clause, used) = self.proposition(&cons[i..], line, true)?;
+            if matches!(clause, Clause::IsNot(_)) {
+                // fuzzylite applies a consequent hedge to the rule's degree (1 - w), MATLAB
+                // to the term (1 - mu); silently picking one would change the result.
+                return Err(err(FisParseErrorKind::Unsupported {
+                    what: "'not' in a consequent (fuzzylite negates the rule's degree there, \
+                           MATLAB the output term)"
+                        .into(),
+                }));
+            }
             if then[var] != Clause::Any {
                 return Err(err(FisParseErrorKind::Unsupported {
                     what: format!(
@@ -976,7 +990,7 @@ RuleBlock:
             ("activation: General", "activation: Highest 2", "activation"),
             (
                 "term: LOW Triangle 0.000 0.250 0.500",
-                "term: LOW Ramp 0.000 0.250",
+                "term: LOW Cosine 0.000 0.250",
                 "unknown term type",
             ),
             (

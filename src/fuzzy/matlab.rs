@@ -365,7 +365,16 @@ fn parse_var(cx: &Ctx<'_>, sec: &Section<'_>) -> Result<ParsedVar, FisParseError
     let mut terms = Vec::new();
     for k in 1..=num {
         let key = format!("MF{k}");
-        let e = required(cx, sec, &key)?;
+        let Some(e) = sec.get(&key) else {
+            // Point at the declaration: the count or the list may be what is wrong.
+            return Err(cx.err(
+                num_e.line,
+                FisParseErrorKind::MissingKey {
+                    section: section_name(sec.kind),
+                    key,
+                },
+            ));
+        };
         let Some(t) = mf_value(e.value) else {
             return Err(cx.err(
                 e.line,
@@ -703,7 +712,7 @@ fn build(
         let declared = count_value(cx, e, usize::MAX)?;
         if declared != rule_lines.len() {
             return Err(cx.err(
-                rules_line.unwrap_or(e.line),
+                e.line,
                 FisParseErrorKind::CountMismatch {
                     what: "the number of rules",
                     declared,
@@ -1021,7 +1030,7 @@ MF3='generous':'trimf',[20 25 30]
         );
         let bad = TIPPER.replace("NumRules=3", "NumRules=4");
         let e = parse_fis(&bad, "t.fis").expect_err("count");
-        assert_eq!(e.line, 37);
+        assert_eq!(e.line, 7);
         let bad = TIPPER.replace("3 2, 3 (1) : 2", "3 2, 4 (1) : 2");
         let e = parse_fis(&bad, "t.fis").expect_err("term 4");
         assert_eq!(e.line, 40);

@@ -126,7 +126,7 @@ pub const MATLAB_MF_NAMES: &str =
 
 /// The fuzzylite names this module knows, for error messages.
 pub const FLL_MF_NAMES: &str = "Triangle, Trapezoid, Gaussian, GaussianProduct, Bell, Sigmoid, \
-     SigmoidDifference, SigmoidProduct, ZShape, SShape, PiShape";
+     SigmoidDifference, SigmoidProduct, ZShape, SShape, PiShape, Ramp, Rectangle";
 
 /// Why a membership function's parameters are unusable.
 #[derive(Debug, Clone, PartialEq)]
@@ -396,6 +396,29 @@ impl Mf {
     /// # Errors
     /// The parameter count is wrong or the parameters violate the shape's constraints.
     pub fn from_fll(kind: &str, p: &[f64]) -> Result<Option<Mf>, MfError> {
+        // Ramp and Rectangle are trapezoids with shoulders (fuzzylite's formulas exactly).
+        match (kind, p) {
+            ("Ramp", [start, end]) => {
+                let (start, end) = (*start, *end);
+                let m = if start <= end {
+                    [start, end, f64::INFINITY, f64::INFINITY]
+                } else {
+                    [f64::NEG_INFINITY, f64::NEG_INFINITY, end, start]
+                };
+                return Mf::from_matlab("trapmf", &m);
+            }
+            ("Rectangle", [start, end]) => {
+                return Mf::from_matlab("trapmf", &[*start, *start, *end, *end]);
+            }
+            ("Ramp" | "Rectangle", _) => {
+                return Err(MfError {
+                    mf: "trapmf",
+                    params: p.to_vec(),
+                    reason: "expected 2 parameters (term heights are not supported)",
+                });
+            }
+            _ => {}
+        }
         // fuzzylite orders parameters centre-first; map to MATLAB order.
         let (matlab, reorder): (&str, &[usize]) = match kind {
             "Triangle" => ("trimf", &[0, 1, 2]),
@@ -664,6 +687,25 @@ mod tests {
             assert_eq!(a.fll_form(), (fll, fp.to_vec()));
         }
         assert!(Mf::from_fll("Triangle", &[0.0, 1.0, 2.0, 0.5]).is_err());
+        // Ramps and rectangles become trapezoids with fuzzylite's values.
+        let up = Mf::from_fll("Ramp", &[1.0, 3.0])
+            .expect("valid")
+            .expect("known");
+        assert_eq!((up.eval(0.0), up.eval(2.0), up.eval(9.0)), (0.0, 0.5, 1.0));
+        let down = Mf::from_fll("Ramp", &[3.0, 1.0])
+            .expect("valid")
+            .expect("known");
+        assert_eq!(
+            (down.eval(0.0), down.eval(2.5), down.eval(9.0)),
+            (1.0, 0.25, 0.0)
+        );
+        let r = Mf::from_fll("Rectangle", &[1.0, 2.0])
+            .expect("valid")
+            .expect("known");
+        assert_eq!(
+            (r.eval(0.9), r.eval(1.0), r.eval(2.0), r.eval(2.1)),
+            (0.0, 1.0, 1.0, 0.0)
+        );
     }
 
     #[test]

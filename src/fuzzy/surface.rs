@@ -113,6 +113,8 @@ pub struct Surface {
     pub fallbacks: usize,
     /// The held value of every input.
     pub hold: Vec<f64>,
+    /// The inputs not on an axis, with their held values.
+    pub held: Vec<(String, f64)>,
 }
 
 fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
@@ -198,6 +200,13 @@ impl Surface {
             values,
             fallbacks,
             hold: req.hold.clone(),
+            held: fis
+                .inputs()
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != req.x && Some(*i) != req.y)
+                .map(|(i, v)| (v.name.clone(), req.hold[i]))
+                .collect(),
         })
     }
 }
@@ -337,11 +346,32 @@ pub fn surface_svg(s: &Surface) -> String {
         PLOT_LEFT + PLOT_W / 2.0,
         escape(&title)
     );
+    if !s.held.is_empty() {
+        let held: Vec<String> = s.held.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+        let _ = writeln!(
+            o,
+            r#"<text x="{}" y="40" text-anchor="middle" font-size="11">{}</text>"#,
+            PLOT_LEFT + PLOT_W / 2.0,
+            escape(&format!("held: {}", held.join(", ")))
+        );
+    }
     let (x_lo, x_hi) = (
         s.xs.first().copied().unwrap_or(0.0),
         s.xs.last().copied().unwrap_or(1.0),
     );
-    let px = |x: f64| PLOT_LEFT + (x - x_lo) / (x_hi - x_lo) * PLOT_W;
+    // A heat map draws each sample as a cell centred on it, so its axes reach half a cell
+    // beyond the first and last samples; a curve's axes end at them.
+    let heat = s.y_name.is_some();
+    let half = |lo: f64, hi: f64, n: usize| {
+        if heat && n > 1 {
+            0.5 * (hi - lo) / (n - 1) as f64
+        } else {
+            0.0
+        }
+    };
+    let hx = half(x_lo, x_hi, s.xs.len());
+    let (ax_lo, ax_hi) = (x_lo - hx, x_hi + hx);
+    let px = |x: f64| PLOT_LEFT + (x - ax_lo) / (ax_hi - ax_lo) * PLOT_W;
     let (v_lo, v_hi) = finite_range(&s.values);
     let (y_lo, y_hi, y_name) = match &s.y_name {
         Some(name) => (
@@ -351,20 +381,23 @@ pub fn surface_svg(s: &Surface) -> String {
         ),
         None => (v_lo, v_hi, s.output_name.clone()),
     };
-    let py = |y: f64| PLOT_TOP + PLOT_H - (y - y_lo) / (y_hi - y_lo) * PLOT_H;
+    let hy = half(y_lo, y_hi, s.ys.len());
+    let (ay_lo, ay_hi) = (y_lo - hy, y_hi + hy);
+    let py = |y: f64| PLOT_TOP + PLOT_H - (y - ay_lo) / (ay_hi - ay_lo) * PLOT_H;
 
     if s.y_name.is_some() {
         let (nx, ny) = (s.xs.len(), s.ys.len());
         let (cw, ch) = (PLOT_W / nx as f64, PLOT_H / ny as f64);
         let _ = writeln!(o, r#"<g shape-rendering="crispEdges">"#);
-        for j in 0..ny {
-            for i in 0..nx {
+        for (j, y) in s.ys.iter().enumerate() {
+            for (i, x) in s.xs.iter().enumerate() {
                 let v = s.values[j * nx + i];
+                // The +0.5 px overlap hides hairline seams between cells in some viewers.
                 let _ = writeln!(
                     o,
                     r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{}"/>"#,
-                    PLOT_LEFT + i as f64 * cw,
-                    PLOT_TOP + PLOT_H - (j + 1) as f64 * ch,
+                    px(*x) - 0.5 * cw,
+                    py(*y) - 0.5 * ch,
                     cw + 0.5,
                     ch + 0.5,
                     viridis((v - v_lo) / (v_hi - v_lo))

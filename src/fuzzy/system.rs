@@ -205,7 +205,7 @@ pub struct Fis {
 }
 
 /// The flat tables evaluation reads, derived once from the description.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Clone, PartialEq, Default)]
 pub(super) struct Tables {
     /// Every input term's MF, input after input.
     pub in_mfs: Vec<Mf>,
@@ -233,6 +233,18 @@ pub(super) struct Tables {
     pub active: Vec<usize>,
     /// Longest grid of any output.
     pub max_grid: usize,
+}
+
+impl fmt::Debug for Tables {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        // The sampled tables are derived from the description; a summary is enough.
+        f.debug_struct("Tables")
+            .field("input_terms", &self.in_mfs.len())
+            .field("grid_samples", &self.grid_x.len())
+            .field("rules", &self.weights.len())
+            .field("active", &self.active.len())
+            .finish_non_exhaustive()
+    }
 }
 
 impl Fis {
