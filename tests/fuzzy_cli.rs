@@ -23,12 +23,12 @@ fn fesd(args: &[&str], stdin: &str) -> Output {
         .stderr(Stdio::piped())
         .spawn()
         .expect("run fesd");
-    child
+    // fesd may exit (bad file) before reading its input; a broken pipe here is expected.
+    let _ = child
         .stdin
         .take()
         .expect("stdin")
-        .write_all(stdin.as_bytes())
-        .expect("write stdin");
+        .write_all(stdin.as_bytes());
     child.wait_with_output().expect("fesd finishes")
 }
 

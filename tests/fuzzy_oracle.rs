@@ -297,7 +297,8 @@ fn below_fuzzylite_macheps(fis: &Fis, rows: &[Vec<f64>]) -> Vec<bool> {
 }
 
 struct Cmp {
-    max_diff: f64,
+    /// Largest difference per output.
+    max_diff: Vec<f64>,
     worst_excess: f64,
     compared: usize,
     excluded: usize,
@@ -310,7 +311,7 @@ fn compare(fis: &Fis, ours: &[Vec<f64>], theirs: &[Vec<f64>], tols: &[Tol], skip
         "the oracle returned a different number of rows"
     );
     let mut c = Cmp {
-        max_diff: 0.0,
+        max_diff: vec![0.0; fis.outputs().len()],
         worst_excess: f64::NEG_INFINITY,
         compared: 0,
         excluded: 0,
@@ -330,7 +331,7 @@ fn compare(fis: &Fis, ours: &[Vec<f64>], theirs: &[Vec<f64>], tols: &[Tol], skip
             } else {
                 (x - y).abs()
             };
-            c.max_diff = c.max_diff.max(d);
+            c.max_diff[o] = c.max_diff[o].max(d);
             c.worst_excess = c.worst_excess.max(d - tolerance(fis, o, tols[o]));
         }
     }
@@ -392,8 +393,20 @@ fn fixture_systems_agree_with_fuzzylite_pyfuzzylite_and_scikit_fuzzy() {
                 rows.len()
             );
             engines_used += 1;
+            let diffs: Vec<String> = fis
+                .outputs()
+                .iter()
+                .zip(&c.max_diff)
+                .map(|(v, d)| {
+                    if fis.outputs().len() > 1 {
+                        format!("{} {d:.3e}", v.name)
+                    } else {
+                        format!("{d:.3e}")
+                    }
+                })
+                .collect();
             table.push(format!(
-                "{:<15} {:<8} {:<12} {:>4} rows{} max|diff| {:.3e}  ({})",
+                "{:<15} {:<8} {:<12} {:>4} rows{} max|diff| {}  ({})",
                 sys.file,
                 if fis.kind() == fesd::fuzzy::FisKind::Sugeno {
                     "sugeno"
@@ -407,12 +420,12 @@ fn fixture_systems_agree_with_fuzzylite_pyfuzzylite_and_scikit_fuzzy() {
                 } else {
                     String::new()
                 },
-                c.max_diff,
+                diffs.join(", "),
                 sys.kind
             ));
             if c.worst_excess > 0.0 {
                 failures.push(format!(
-                    "{} vs {engine}: a difference exceeds its tolerance by {:.3e} (max |diff| {:.3e})",
+                    "{} vs {engine}: a difference exceeds its tolerance by {:.3e} (max |diff| {:?})",
                     sys.file, c.worst_excess, c.max_diff
                 ));
             }
@@ -473,7 +486,7 @@ fn oracles_detect_a_deliberately_wrong_system() {
             let c = compare(&fis, &ours, &theirs, &[tol], &vec![false; rows.len()]);
             assert!(
                 c.worst_excess > 0.0,
-                "{file} with '{to}': {engine} still agrees (max |diff| {:.3e})",
+                "{file} with '{to}': {engine} still agrees (max |diff| {:?})",
                 c.max_diff
             );
         }

@@ -207,8 +207,6 @@ def sk_mf(term, universe):
 
 def run_skfuzzy(fll, rows, matlab, points):
     import numpy as np
-    import fuzzylite as fl
-    import skfuzzy as fuzz
     from skfuzzy import control as ctrl
 
     engine = load_engine(fll)

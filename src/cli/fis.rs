@@ -47,8 +47,9 @@ pub enum FisCommand {
 pub struct EvalArgs {
     /// The system (.fis, .fll or .toml; other names are recognised by content).
     pub file: PathBuf,
-    /// Input rows: one row per line, values tab-separated in the system's input order;
-    /// `#` lines are comments, blank lines are skipped. `-` or absent: stdin.
+    /// Input rows: one row per line, values tab-separated (spaces are accepted too) in the
+    /// system's input order; `#` lines are comments, blank lines are skipped. `-` or
+    /// absent: stdin.
     #[arg(long, short = 'i', value_name = "TSV")]
     pub input: Option<PathBuf>,
     /// Do not print notes (pruned rules, fallbacks, clamping) to stderr.
@@ -376,12 +377,16 @@ fn show(a: &ShowArgs) -> Result<Outcome, AppError> {
         fis.kind(),
         a.file.display()
     );
+    let implication = if fis.kind() == crate::fuzzy::FisKind::Sugeno {
+        String::new()
+    } else {
+        format!(", implication {}", fis.implication().matlab_name())
+    };
     let _ = writeln!(
         s,
-        "  AND {}, OR {}, implication {}; inputs are clamped to their range",
+        "  AND {}, OR {}{implication}; inputs are clamped to their range",
         fis.and_method().matlab_name(),
         fis.or_method().matlab_name(),
-        fis.implication().matlab_name()
     );
     let _ = writeln!(s, "inputs");
     for (i, v) in fis.inputs().iter().enumerate() {
@@ -451,12 +456,16 @@ fn show(a: &ShowArgs) -> Result<Outcome, AppError> {
             .chain(&rule.then)
             .map(|c: &Clause| c.matlab_code().to_string())
             .collect();
+        // The weight has its own column; drop rule_text's " with W" suffix.
+        let text = fis.rule_text(r);
+        let suffix = format!(" with {}", rule.weight);
+        let text = text.strip_suffix(&suffix).unwrap_or(&text);
         let _ = writeln!(
             s,
             "  {:>width$}  w={:<6} {}{}   [{}]",
             r + 1,
             rule.weight,
-            fis.rule_text(r),
+            text,
             if fis.is_pruned(r) { "   PRUNED" } else { "" },
             codes.join(" ")
         );

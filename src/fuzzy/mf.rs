@@ -9,6 +9,7 @@
 //! (`gbellmf` with a negative slope is the one MATLAB shape that can exceed 1 and is rejected).
 //! Shoulders are written as `trapmf [-inf -inf c d]` / `trapmf [a b inf inf]`, which saturate at
 //! 1 outside the outermost centre in MATLAB, fuzzylite and here alike (models.md §4).
+//! fuzzylite's `Ramp` and `Rectangle` are imported as the trapezoids they equal.
 
 use std::fmt;
 
