@@ -13,9 +13,9 @@ use fesd::fuzzy::{
 };
 
 /// Timed batches per figure.
-const SAMPLES: usize = 41;
+const SAMPLES: usize = 101;
 /// Wall time aimed at per batch, so that timer resolution does not matter.
-const BATCH_TARGET_NS: f64 = 2e6;
+const BATCH_TARGET_NS: f64 = 5e5;
 
 const NAMES: [&str; 5] = ["NB", "NS", "Z", "PS", "PB"];
 const CENTRES: [f64; 5] = [-1.0, -0.5, 0.0, 0.5, 1.0];
