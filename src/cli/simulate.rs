@@ -1,26 +1,116 @@
-//! `fesd simulate`.
+//! `fesd simulate`: the configured session on the simulated leg, recorded like a real one.
+//!
+//! The recording goes to `--out FILE` (replaced if it exists: the user named it) or to
+//! `session.record` with `{subject}` and `{time}` expanded (never replaced: a taken name gets a
+//! `-2`, `-3`, ... suffix); `session.record = ""` without `--out` records nothing. Parent
+//! directories are created. Exit codes: 2 when the recording cannot be created (a path
+//! problem: nothing ran), 1 when writing fails during the session or a fault latched.
+
+use std::path::Path;
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use super::{AppError, Outcome, SimulateArgs, load_config};
+use crate::config::Config;
 use crate::fault_message;
-use crate::rt::{SimulateError, simulate};
+use crate::rt::{SimulateError, SimulateOutcome, simulate};
 use crate::safety::SupervisorState;
-use crate::telemetry::NullSink;
+use crate::telemetry::{McapRecorder, NullSink, RecordSink, RecorderOptions, SessionInfo};
 
 pub(super) fn run(args: &SimulateArgs) -> Result<Outcome, AppError> {
     let cfg = load_config(&args.cfg, &[])?;
     let duration_s = args.duration.unwrap_or(cfg.session.duration_s);
-    let mut sink = NullSink;
-    let out = simulate(&cfg, duration_s, &mut sink).map_err(|e| match e {
+    let start_unix_ns = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+    let target = match &args.out {
+        Some(p) => Some((p.clone(), true)),
+        None => cfg
+            .record_path(start_unix_ns / 1_000_000_000)
+            .map(|p| (p, false)),
+    };
+    let Some((path, overwrite)) = target else {
+        let out = simulate(&cfg, duration_s, &mut NullSink).map_err(app_error)?;
+        print_summary(args, &out, None);
+        return Ok(outcome(&out));
+    };
+
+    let mut recorder = open_recorder(&cfg, &path, overwrite, start_unix_ns)?;
+    let out = match simulate(&cfg, duration_s, &mut recorder) {
+        Ok(out) => out,
+        Err(e) => {
+            // A session that never produced a tick leaves no recording behind.
+            if recorder.message_counts()[0].1 == 0 {
+                recorder.discard();
+            }
+            return Err(app_error(e));
+        }
+    };
+    let last_t_ns = out.summary.ticks.saturating_sub(1) * cfg.loop_.period_ns();
+    recorder
+        .session_event(last_t_ns, "stop", &stop_reason(&out))
+        .and_then(|()| recorder.finish(&out.summary))
+        .map_err(|e| AppError::Runtime(e.to_string()))?;
+    print_summary(args, &out, Some(recorder.path()));
+    Ok(outcome(&out))
+}
+
+fn open_recorder(
+    cfg: &Config,
+    path: &Path,
+    overwrite: bool,
+    start_unix_ns: u64,
+) -> Result<McapRecorder, AppError> {
+    let usage = |e: crate::telemetry::RecorderOpenError| AppError::Usage(e.to_string());
+    let opts = RecorderOptions::from_config(&cfg.telemetry, overwrite).map_err(usage)?;
+    let info = SessionInfo {
+        cfg,
+        start_unix_ns,
+        mode: "simulate",
+        // `simulate` always drives the simulated leg, whatever the configured devices.
+        goniometer_kind: "sim",
+        stimulator_kind: "sim",
+        clock: "virtual",
+    };
+    McapRecorder::create(path, &info, &opts).map_err(usage)
+}
+
+fn stop_reason(out: &SimulateOutcome) -> String {
+    match out.state {
+        SupervisorState::Faulted => format!(
+            "session stopped by a latched {}",
+            fault_message(out.summary.fault_flags)
+        ),
+        SupervisorState::EmergencyStopped => "session ended by an emergency stop".to_string(),
+        _ => "simulated duration reached: normal stop".to_string(),
+    }
+}
+
+fn print_summary(args: &SimulateArgs, out: &SimulateOutcome, path: Option<&Path>) {
+    if args.quiet {
+        return;
+    }
+    println!("{}", out.summary);
+    match path {
+        Some(p) => {
+            let size_mb = std::fs::metadata(p).map_or(f64::NAN, |m| m.len() as f64 / 1e6);
+            println!("recording: {} ({size_mb:.1} MB)", p.display());
+        }
+        None => println!("recording: off (session.record = \"\")"),
+    }
+}
+
+fn app_error(e: SimulateError) -> AppError {
+    match e {
         SimulateError::Config(c) => AppError::Config(c),
         SimulateError::NoDuration => AppError::Usage(e.to_string()),
         other => AppError::Runtime(other.to_string()),
-    })?;
-    if !args.quiet {
-        println!("{}", out.summary);
     }
-    Ok(match out.state {
+}
+
+fn outcome(out: &SimulateOutcome) -> Outcome {
+    match out.state {
         SupervisorState::Faulted => Outcome::Faulted(fault_message(out.summary.fault_flags)),
         SupervisorState::EmergencyStopped => Outcome::EmergencyStopped,
         _ => Outcome::Completed,
-    })
+    }
 }

@@ -6,10 +6,21 @@
 //! channels of architecture.md §5, and the bridge publishes live state on iceoryx2.
 //! Nothing here may be called from the rt thread.
 
+pub mod cdr;
+pub mod events;
+mod mcap_writer;
+pub mod messages;
+pub mod metadata;
 mod record;
+mod recorder;
 mod sink;
 mod summary;
 
+pub use events::{Event, Severity};
+pub use mcap_writer::Compression;
+pub use messages::{CdrMessage, CycleMsg, SensorRawMsg, StateMsg, StimFrameMsg};
+pub use metadata::SessionInfo;
 pub use record::{OperatorCmd, TickRecord};
+pub use recorder::{McapRecorder, RecorderOpenError, RecorderOptions, ZSTD_LEVEL};
 pub use sink::{NullSink, RecordSink, RecordWriteError, VecSink};
 pub use summary::{LatencySummary, SessionSummary};
