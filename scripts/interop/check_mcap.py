@@ -3,6 +3,7 @@
 
     check_mcap.py RECORDING [--expect-events] [--expect-stim]
     check_mcap.py RECORDING --truncation [--cuts N]
+    check_mcap.py RECORDING --partial
 
 Default mode: reads RECORDING with `mcap` (seeking reader, CRCs validated) and decodes EVERY
 message of every channel: `cdr` through `mcap-ros2-support`'s decoder factory, `json` events
@@ -22,6 +23,11 @@ Truncation mode: for N cut points spread over the data section, the file's first
 cut are read with the non-seeking (streaming) reader, which must yield every message of every
 chunk that lies completely before the cut and then stop with an end-of-file error; messages are
 decoded too.
+
+Partial mode: RECORDING may be cut short (a crashed session). It is read the way such a file
+must be read: linearly with the non-seeking reader, in file order (no log-time sorting, which
+would need the whole file first), decoding every message, until the reader stops at the cut with
+an end-of-file error. Reports the messages per topic; fails when no state message decodes.
 
 Prints one JSON report on stdout; exit 0 when every check passed, 1 when one failed, 2 on usage.
 """
@@ -357,6 +363,38 @@ def check_truncation(path, cuts):
     return report, failures
 
 
+def check_partial(path):
+    failures = []
+    counts = collections.Counter()
+    stopped = None
+    last_tick = None
+    gaps = 0
+    with open(path, "rb") as f:
+        reader = NonSeekingReader(f, validate_crcs=True, decoder_factories=decoders())
+        try:
+            for _schema, ch, _msg, decoded in reader.iter_decoded_messages(log_time_order=False):
+                counts[ch.topic] += 1
+                if ch.topic == "/fesd/state":
+                    if last_tick is not None and decoded.tick != last_tick + 1:
+                        gaps += 1
+                    last_tick = decoded.tick
+        except (McapError, EOFError, ValueError) as e:
+            stopped = f"{type(e).__name__}: {e}"
+    if counts["/fesd/state"] == 0:
+        failures.append("no /fesd/state message could be read")
+    if gaps:
+        failures.append(f"{gaps} gaps in the tick sequence of /fesd/state")
+    report = {
+        "file": path,
+        "mode": "partial",
+        "messages": dict(counts),
+        "last_tick": last_tick,
+        "stopped_with": stopped,
+        "failures": failures,
+    }
+    return report, failures
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("recording")
@@ -364,10 +402,13 @@ def main():
     ap.add_argument("--expect-stim", action="store_true")
     ap.add_argument("--truncation", action="store_true")
     ap.add_argument("--cuts", type=int, default=7)
+    ap.add_argument("--partial", action="store_true")
     args = ap.parse_args()
     try:
         if args.truncation:
             report, failures = check_truncation(args.recording, args.cuts)
+        elif args.partial:
+            report, failures = check_partial(args.recording)
         else:
             report, failures = check_file(args.recording, args.expect_events, args.expect_stim)
     except (OSError, McapError) as e:

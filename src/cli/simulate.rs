@@ -4,7 +4,7 @@
 //! `session.record` with `{subject}` and `{time}` expanded (never replaced: a taken name gets a
 //! `-2`, `-3`, ... suffix); `session.record = ""` without `--out` records nothing. Parent
 //! directories are created. Exit codes: 2 when the recording cannot be created (a path
-//! problem: nothing ran), 1 when writing fails during the session or a fault latched.
+//! problem: nothing ran), 1 when writing fails (disk full, file too large) or a fault latched.
 
 use std::path::Path;
 use std::time::{SystemTime, UNIX_EPOCH};
@@ -14,7 +14,9 @@ use crate::config::Config;
 use crate::fault_message;
 use crate::rt::{SimulateError, SimulateOutcome, simulate};
 use crate::safety::SupervisorState;
-use crate::telemetry::{McapRecorder, NullSink, RecordSink, RecorderOptions, SessionInfo};
+use crate::telemetry::{
+    McapRecorder, NullSink, RecordSink, RecorderOpenError, RecorderOptions, SessionInfo,
+};
 
 pub(super) fn run(args: &SimulateArgs) -> Result<Outcome, AppError> {
     let cfg = load_config(&args.cfg, &[])?;
@@ -60,7 +62,11 @@ fn open_recorder(
     overwrite: bool,
     start_unix_ns: u64,
 ) -> Result<McapRecorder, AppError> {
-    let usage = |e: crate::telemetry::RecorderOpenError| AppError::Usage(e.to_string());
+    // A path that cannot be used is a usage problem (nothing ran); a failing write is not.
+    let usage = |e: RecorderOpenError| match e {
+        RecorderOpenError::Write { .. } => AppError::Runtime(e.to_string()),
+        _ => AppError::Usage(e.to_string()),
+    };
     let opts = RecorderOptions::from_config(&cfg.telemetry, overwrite).map_err(usage)?;
     let info = SessionInfo {
         cfg,

@@ -480,13 +480,15 @@ impl EventDeriver {
         }
         self.prev_controller = r.controller_flags;
 
-        self.count_record(r);
-        for i in 0..COUNTERS {
-            self.report_counter(i, r.tick, t, false, out);
+        if self.count_record(r) {
+            for i in 0..COUNTERS {
+                self.report_counter(i, r.tick, t, false, out);
+            }
         }
     }
 
-    fn count_record(&mut self, r: &TickRecord) {
+    /// Add the record's counts; true when some counter has increments not yet reported.
+    fn count_record(&mut self, r: &TickRecord) -> bool {
         use CounterId as C;
         let c = &mut self.counters;
         c[C::Overruns as usize].value = u64::from(r.overruns);
@@ -510,6 +512,7 @@ impl EventDeriver {
             };
             c[id as usize].value += 1;
         }
+        c.iter().any(|k| k.value > k.reported)
     }
 
     fn report_counter(

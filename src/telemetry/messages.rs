@@ -191,7 +191,7 @@ cdr_message! {
         /// Safety supervisor state (SUPERVISOR_* values).
         pub supervisor_state: u8,
         /// Operator command seen this tick (OPERATOR_* values).
-        pub operator: u8,
+        pub operator_cmd: u8,
         /// What the supervisor did to this tick's request (SAFETY_* bits).
         pub safety_events: u32,
         /// Flags the controller raised this tick (CONTROLLER_FLAG_* bits).
@@ -234,7 +234,7 @@ impl StateMsg {
             sensor_samples: r.samples.len().min(usize::from(u8::MAX)) as u8,
             controller_phase: r.controller_phase,
             supervisor_state: r.supervisor_state,
-            operator: r.operator as u8,
+            operator_cmd: r.operator as u8,
             safety_events: r.safety_events,
             controller_flags: r.controller_flags,
             true_angle_deg: r.true_angle_deg,
