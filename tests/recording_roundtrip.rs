@@ -467,3 +467,32 @@ fn a_recording_that_cannot_be_written_ends_the_session_with_exit_1() {
     assert!(!r.is_complete());
     assert!(r.message_count("/fesd/state") > 100);
 }
+
+#[test]
+fn a_recorder_dropped_without_finish_still_closes_its_file() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("dropped.mcap");
+    let cfg = demo(&[]);
+    let info = SessionInfo {
+        cfg: &cfg,
+        start_unix_ns: START_NS,
+        mode: "simulate",
+        goniometer_kind: "sim",
+        stimulator_kind: "sim",
+        clock: "virtual",
+    };
+    let opts = RecorderOptions::from_config(&cfg.telemetry, true).expect("options");
+    {
+        let mut rec = McapRecorder::create(&path, &info, &opts).expect("opens");
+        fesd::rt::simulate(&cfg, 3.0, &mut rec).expect("runs");
+        // dropped here: no finish
+    }
+    let r = Recording::open(&path).expect("opens");
+    assert!(r.is_complete(), "{}", r.end());
+    assert_eq!(
+        r.message_count("/fesd/state"),
+        301,
+        "the open chunk was not lost"
+    );
+    assert!(r.summary().is_none());
+}

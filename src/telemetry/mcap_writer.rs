@@ -3,13 +3,15 @@
 //!
 //! Why not `mcap::Writer`: the crate's writer streams every message into the chunk compressor
 //! in seven small writes (opcode, length, four header fields, payload), and the per-call cost
-//! of the zstd and lz4 streaming APIs (plus lz4's per-call content checksum) cost more than the
-//! compression itself — measured at about 2.5 s of CPU per simulated hour at 1 kHz, half the
-//! 5 s budget of the whole simulation (README "Performance"). This layer appends each message
-//! record to a reused in-memory chunk and compresses the full chunk in one call, as the
-//! MCAP C++ writer does. Record layouts other than messages are serialised with the `mcap`
-//! crate's own record types, so both sides agree by construction; the tests read every file
-//! back with the `mcap` crate (and tests/recording_interop.rs with the official Python reader).
+//! of the zstd and lz4 streaming APIs (plus lz4's per-call content checksum) is about as large
+//! as the compression itself: `cargo bench --bench recorder` measures the same messages through
+//! `mcap::Writer` at roughly 1.6 to 2 times the CPU per tick of this layer, which would spend
+//! more than half of the 5 s budget of a simulated hour at 1 kHz on recording. This layer
+//! appends each message record to a reused in-memory chunk and compresses the full chunk in
+//! one call, as the MCAP C++ writer does. Record layouts other than messages are serialised
+//! with the `mcap` crate's own record types, so both sides agree by construction; the tests
+//! read every file back with the `mcap` crate (and tests/recording_interop.rs with the
+//! official Python reader).
 //!
 //! What it writes: magic, header; chunks (schemas and channels go into the first one); metadata
 //! records (each closes the open chunk first); at [`McapFileWriter::finish`]: data end with the

@@ -8,7 +8,9 @@
 //! 3. data chunks of `telemetry.chunk_kb` KiB (uncompressed) each; per tick, in this order:
 //!    the tick's goniometer samples, its state, its stimulator frames, its cycle, its events;
 //! 4. at [`RecordSink::finish`]: the pending counter events, `session.end`, the `fesd.summary`
-//!    metadata record, the MCAP summary section and footer; then the file is synced.
+//!    metadata record, the MCAP summary section and footer; then the file is synced. A
+//!    recorder dropped without `finish` closes the file the same way, minus `session.end` and
+//!    `fesd.summary`.
 //!
 //! `log_time` = `publish_time` = session start (wall clock, ns since the Unix epoch) + the
 //! message's own monotonic time (`t_ns`, or the sample's host time), so a simulated or replayed
@@ -49,10 +51,10 @@ use super::{RecordSink, RecordWriteError, SessionSummary, TickRecord};
 use crate::config::TelemetryConfig;
 use crate::devices::FrameDir;
 
-/// zstd level of the recorder: -1, zstd's first fast level. Positive levels compress this
-/// data at about 450 MB/s on one core of these machines, which alone would take half of the
-/// 5 s budget of a simulated hour at 1 kHz (about 1 GB of records); level -1 runs at about
-/// 670 MB/s for a file about 4 % larger (scripts/bench-simulate; README "Performance").
+/// zstd level of the recorder: -1, zstd's first fast level. In `cargo bench --bench recorder`
+/// it costs about 13 % less CPU per tick than level 1 (and 20 % less than the default level 3)
+/// for a file about 5 % larger; at 1 kHz the recording is about 1 GB of records per hour, so
+/// compression speed matters more than the last few percent of size (README "Performance").
 pub const ZSTD_LEVEL: i32 = -1;
 
 /// Number of channels of a recording.
@@ -264,7 +266,7 @@ impl McapRecorder {
 
     /// Abandon the recording and delete its file (for a session that never ran a tick).
     pub fn discard(mut self) {
-        drop(self.writer.take());
+        self.writer = None;
         // Best effort: the file is a stub; failing to delete it harms nobody.
         let _ = std::fs::remove_file(&self.path);
     }
@@ -382,6 +384,25 @@ impl McapRecorder {
             .and_then(|()| w.finish())
             .and_then(|f| f.sync_all());
         result.map_err(|e| self.io_error("closing", &e))
+    }
+}
+
+/// A recorder dropped without [`RecordSink::finish`] (an error path, a panic unwinding) still
+/// closes its file properly — open chunk, pending counter events, summary section — so nothing
+/// written so far is lost; only the `fesd.summary` metadata is missing. Errors cannot be
+/// reported from here and are ignored: the file then reads like a crashed one.
+impl Drop for McapRecorder {
+    fn drop(&mut self) {
+        if self.failed.is_some() || self.writer.is_none() {
+            return;
+        }
+        self.deriver.flush(&mut self.events);
+        if self.write_pending_events().is_err() {
+            return;
+        }
+        if let Some(w) = self.writer.take() {
+            let _ = w.finish().and_then(|f| f.sync_all());
+        }
     }
 }
 
