@@ -496,3 +496,27 @@ fn a_recorder_dropped_without_finish_still_closes_its_file() {
     );
     assert!(r.summary().is_none());
 }
+
+#[test]
+fn a_damaged_chunk_ends_the_readable_part_at_that_chunk() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("s.mcap");
+    record(
+        &demo(&["telemetry.compression=none", "telemetry.chunk_kb=8"]),
+        20.0,
+        &path,
+    );
+    let mut bytes = std::fs::read(&path).expect("read");
+    let complete = Recording::from_bytes(&path, bytes.clone()).expect("opens");
+    let all = complete.message_count("/fesd/state");
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x55;
+    let r = Recording::from_bytes(&path, bytes).expect("a damaged recording still opens");
+    let RecordingEnd::Truncated { reason, .. } = r.end() else {
+        panic!("damage not noticed");
+    };
+    assert!(reason.to_lowercase().contains("crc"), "{reason}");
+    let n = r.message_count("/fesd/state");
+    assert!(n > 0 && n < all, "{n} of {all}");
+    assert_eq!(r.collect_states().expect("decodes").len() as u64, n);
+}

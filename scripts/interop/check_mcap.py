@@ -411,7 +411,7 @@ def main():
             report, failures = check_partial(args.recording)
         else:
             report, failures = check_file(args.recording, args.expect_events, args.expect_stim)
-    except (OSError, McapError) as e:
+    except (OSError, McapError, ValueError) as e:  # CRCValidationError is a ValueError
         report, failures = {"file": args.recording, "failures": [str(e)]}, [str(e)]
     json.dump(report, sys.stdout, indent=2, sort_keys=True)
     sys.stdout.write("\n")
