@@ -173,7 +173,7 @@ macro_rules! primitive {
     ($t:ty, $ros:literal) => {
         impl CdrField for $t {
             const ROS_TYPE: &'static str = $ros;
-            #[inline]
+            #[inline(always)]
             fn put(&self, w: &mut CdrWriter<'_>) {
                 w.put_aligned(self.to_le_bytes());
             }
@@ -213,7 +213,7 @@ impl CdrField for bool {
 /// `float32[4]`: the per-channel-slot arrays of `/fesd/state` (`MAX_CHANNELS` = 4).
 impl CdrField for [f32; 4] {
     const ROS_TYPE: &'static str = "float32[4]";
-    #[inline]
+    #[inline(always)]
     fn put(&self, w: &mut CdrWriter<'_>) {
         for v in self {
             v.put(w);
