@@ -11,13 +11,19 @@
 //! Units: angles in degrees (0 = full extension, positive = flexion), rates in deg/s,
 //! pulse width in µs, current in mA, frequency in Hz, time in s or ns as the name says.
 
+mod c2c;
 mod cycle;
+mod rules;
 mod simple;
+mod trajectory;
 
+pub use c2c::{C2cController, C2cParams};
 pub use cycle::{CycleDetector, CycleEvent, DetectorConfig};
+pub use rules::{RuleBase, RuleOutput};
 pub use simple::{
     ConstantController, CycleTracker, PendulumTest, Segment, StimTest, StimTestPattern, prbs_bits,
 };
+pub use trajectory::{NaturalSwing, TrajectoryController, TrajectoryParams};
 
 /// Number of stimulation channels carried by every record (`pw_us: float32[4]`).
 pub const MAX_CHANNELS: usize = 4;
@@ -85,6 +91,9 @@ pub struct CycleRecord {
     pub burst_s: f64,
     /// Burst duration the controller will use in the next cycle [s] (NaN if none).
     pub next_burst_s: f64,
+    /// c2c online fatigue indicator: slope of the burst duration over the last 10 cycles
+    /// [s per cycle]; rising at constant error means the muscle tires (NaN until known).
+    pub t_on_trend_s_per_cycle: f64,
 }
 
 /// Flags a controller raises in its request (bit set, recorded).

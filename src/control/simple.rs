@@ -59,6 +59,7 @@ impl CycleTracker {
                     error_deg: f64::NAN,
                     burst_s: self.burst_s,
                     next_burst_s: f64::NAN,
+                    t_on_trend_s_per_cycle: f64::NAN,
                 };
                 self.burst_s = 0.0;
                 Some(rec)

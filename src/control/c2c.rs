@@ -1,0 +1,455 @@
+//! Discrete-time cycle-to-cycle fuzzy control of the swing (`controller.kind = "c2c"`,
+//! thesis Ch. 6, models.md §6).
+//!
+//! No predefined trajectory: the controller regulates the **maximum extension** reached in each
+//! swing cycle towards `controller.target_deg` by changing the duration of one burst per cycle.
+//! The blocks, as in thesis Fig. 6.1:
+//!
+//! * maximum flexion / extension detector ([`CycleDetector`], hysteresis and half-period guards);
+//! * activation switch: stimulation only in the extension stage, from the confirmed maximum
+//!   flexion (TRIGGER) to the confirmed maximum extension; the flexion stage has zero output;
+//! * amplitude-to-time-duration converter: at TRIGGER a ramp restarts and the burst stays on
+//!   while the ramp is below T_on(k), at the fixed `burst_pw_us`;
+//! * the FLC on the cycle error e(k) = θ_ext(k) − θ_d and its change Δe(k), in incremental
+//!   form T_on(k+1) = clamp(T_on(k) + K_u·Δu(k), 0, T_on_max) (or the absolute form).
+//!
+//! The first burst starts `start_delay_s` after the session starts, from rest (TRIGGER 0); if no
+//! turning point is confirmed for `restart_s` (the swing died out), a new start burst is issued
+//! with the current T_on. Everything is decided from the filtered angle and the given time; the
+//! update allocates nothing.
+
+use super::cycle::{CycleDetector, CycleEvent, DetectorConfig};
+use super::rules::RuleBase;
+use super::{
+    ControlInput, Controller, ControllerPhase, CycleRecord, KneeState, PwRequest, request_flags,
+};
+use crate::config::{C2cConfig, C2cForm};
+
+/// Bursts shorter than this many pulse periods are not physically meaningful (models.md §6.4).
+pub const MIN_BURST_PULSES: f64 = 3.0;
+/// Cycles over which the T_on trend (online fatigue indicator, models.md §12) is fitted.
+pub const TREND_CYCLES: usize = 10;
+
+/// Parameters of the c2c controller, in the units of the algorithm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct C2cParams {
+    /// Desired maximum extension θ_d [deg].
+    pub target_deg: f64,
+    /// Burst pulse width [µs].
+    pub burst_pw_us: f64,
+    /// Pulse frequency [Hz] (for the too-short-burst check).
+    pub frequency_hz: f64,
+    /// Channel slot of the quadriceps.
+    pub slot: usize,
+    /// `[controller.c2c]`.
+    pub c2c: C2cConfig,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stage {
+    /// Before the first burst.
+    Waiting,
+    /// From TRIGGER to the confirmed maximum extension; the burst runs for T_on from `t_trigger_s`.
+    Extension { t_trigger_s: f64 },
+    /// From the confirmed maximum extension to the next maximum flexion; output zero.
+    Flexion,
+}
+
+/// Least-squares slope of `ys` against their index.
+fn slope(ys: &[f64]) -> f64 {
+    let n = ys.len() as f64;
+    if ys.len() < 2 {
+        return f64::NAN;
+    }
+    let mean_x = (n - 1.0) / 2.0;
+    let mean_y = ys.iter().sum::<f64>() / n;
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for (i, y) in ys.iter().enumerate() {
+        let dx = i as f64 - mean_x;
+        sxy += dx * (y - mean_y);
+        sxx += dx * dx;
+    }
+    sxy / sxx
+}
+
+/// The cycle-to-cycle controller.
+pub struct C2cController {
+    p: C2cParams,
+    rules: Box<dyn RuleBase>,
+    detector: CycleDetector,
+    stage: Stage,
+    t_on_s: f64,
+    prev_error_deg: Option<f64>,
+    cycle: u32,
+    flexion_deg: f64,
+    burst_acc_s: f64,
+    fallback: bool,
+    restarted: bool,
+    t_on_history: [f64; TREND_CYCLES],
+    history_len: usize,
+}
+
+impl C2cController {
+    /// A controller with rule base `rules` (two inputs in [-1, 1] → Δu in [-1, 1]).
+    #[must_use]
+    pub fn new(p: C2cParams, rules: Box<dyn RuleBase>) -> Self {
+        let detector = CycleDetector::new(DetectorConfig {
+            hysteresis_deg: p.c2c.hysteresis_deg,
+            min_half_period_s: p.c2c.min_half_period_s,
+        });
+        let t_on_s = p.c2c.t_on_init_s;
+        Self {
+            p,
+            rules,
+            detector,
+            stage: Stage::Waiting,
+            t_on_s,
+            prev_error_deg: None,
+            cycle: 0,
+            flexion_deg: f64::NAN,
+            burst_acc_s: 0.0,
+            fallback: false,
+            restarted: false,
+            t_on_history: [0.0; TREND_CYCLES],
+            history_len: 0,
+        }
+    }
+
+    /// Burst duration of the current cycle [s].
+    #[must_use]
+    pub fn t_on_s(&self) -> f64 {
+        self.t_on_s
+    }
+
+    fn trigger(&mut self, angle_deg: f64, t_s: f64) {
+        self.detector.force_extending(angle_deg, t_s);
+        self.flexion_deg = angle_deg;
+        self.burst_acc_s = 0.0;
+        self.stage = Stage::Extension { t_trigger_s: t_s };
+    }
+
+    /// Close cycle k at maximum extension `ext_deg`: error, FLC, next burst duration.
+    fn close_cycle(&mut self, ext_deg: f64) -> CycleRecord {
+        let c = &self.p.c2c;
+        let e = ext_deg - self.p.target_deg;
+        let de = self.prev_error_deg.map_or(0.0, |prev| e - prev);
+        self.prev_error_deg = Some(e);
+        let out = self.rules.eval(
+            (c.k_e_per_deg * e).clamp(-1.0, 1.0),
+            (c.k_ce_per_deg * de).clamp(-1.0, 1.0),
+        );
+        self.fallback = out.fallback;
+        let du = out.value.clamp(-1.0, 1.0);
+        self.t_on_s = match c.form {
+            C2cForm::Incremental => (self.t_on_s + c.k_u_s * du).clamp(0.0, c.t_on_max_s),
+            C2cForm::Absolute => (c.k_u_abs_s * (du + 1.0) / 2.0).clamp(0.0, c.t_on_max_s),
+        };
+        if self.history_len == TREND_CYCLES {
+            self.t_on_history.copy_within(1.., 0);
+            self.history_len -= 1;
+        }
+        self.t_on_history[self.history_len] = self.t_on_s;
+        self.history_len += 1;
+        self.cycle += 1;
+        CycleRecord {
+            cycle: self.cycle,
+            max_flexion_deg: self.flexion_deg,
+            max_extension_deg: ext_deg,
+            error_deg: e,
+            burst_s: self.burst_acc_s,
+            next_burst_s: self.t_on_s,
+            t_on_trend_s_per_cycle: if self.history_len == TREND_CYCLES {
+                slope(&self.t_on_history)
+            } else {
+                f64::NAN
+            },
+        }
+    }
+}
+
+impl Controller for C2cController {
+    fn reset(&mut self, _init: &KneeState) {
+        self.detector.reset(0.0);
+        self.stage = Stage::Waiting;
+        self.t_on_s = self.p.c2c.t_on_init_s;
+        self.prev_error_deg = None;
+        self.cycle = 0;
+        self.burst_acc_s = 0.0;
+        self.history_len = 0;
+        self.restarted = false;
+    }
+
+    fn update(&mut self, x: &ControlInput, out: &mut PwRequest) {
+        *out = PwRequest::zero();
+        out.reference_deg = self.p.target_deg;
+        let t = x.t_s();
+        if x.applied_pw_us.get(self.p.slot).is_some_and(|&p| p > 0.0) {
+            self.burst_acc_s += x.dt_s;
+        }
+        if !x.angle_deg.is_finite() {
+            // No angle, no decision: stay silent (the supervisor refuses output anyway).
+            return;
+        }
+        match self.stage {
+            Stage::Waiting => {
+                if t >= self.p.c2c.start_delay_s {
+                    self.trigger(x.angle_deg, t);
+                }
+            }
+            Stage::Extension { t_trigger_s } => {
+                let burst_over = t - t_trigger_s >= self.t_on_s;
+                if let Some(CycleEvent::MaxExtension { angle_deg, .. }) =
+                    self.detector.update(x.angle_deg, t, burst_over)
+                {
+                    out.cycle = Some(self.close_cycle(angle_deg));
+                    self.stage = Stage::Flexion;
+                }
+            }
+            Stage::Flexion => {
+                if let Some(CycleEvent::MaxFlexion { angle_deg, .. }) =
+                    self.detector.update(x.angle_deg, t, true)
+                {
+                    self.trigger(angle_deg, t);
+                }
+            }
+        }
+        // The swing died out: no turning point for restart_s → a new start burst.
+        if !matches!(self.stage, Stage::Waiting)
+            && t - self.detector.last_event_t_s() >= self.p.c2c.restart_s
+        {
+            let burst_running = matches!(self.stage, Stage::Extension { t_trigger_s } if t - t_trigger_s < self.t_on_s);
+            if !burst_running {
+                self.trigger(x.angle_deg, t);
+                self.restarted = true;
+            }
+        }
+        match self.stage {
+            Stage::Waiting => out.phase = ControllerPhase::Idle,
+            Stage::Flexion => out.phase = ControllerPhase::Flexion,
+            Stage::Extension { t_trigger_s } => {
+                out.phase = ControllerPhase::Extension;
+                if t - t_trigger_s < self.t_on_s
+                    && let Some(p) = out.pw_us.get_mut(self.p.slot)
+                {
+                    *p = self.p.burst_pw_us as f32;
+                }
+            }
+        }
+        if self.t_on_s < MIN_BURST_PULSES / self.p.frequency_hz.max(1e-9) {
+            out.flags |= request_flags::BURST_TOO_SHORT;
+        }
+        if self.t_on_s >= self.p.c2c.t_on_max_s {
+            out.flags |= request_flags::BURST_SATURATED;
+        }
+        if self.fallback {
+            out.flags |= request_flags::FIS_FALLBACK;
+        }
+        if std::mem::take(&mut self.restarted) {
+            out.flags |= request_flags::RESTART_BURST;
+        }
+    }
+
+    fn name(&self) -> &'static str {
+        "c2c"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::rules::{RuleBase, RuleOutput};
+
+    /// A linear PI-like stand-in for the fuzzy table: Δu = e_n (clamped).
+    struct Linear;
+    impl RuleBase for Linear {
+        fn eval(&mut self, e: f64, _de: f64) -> RuleOutput {
+            RuleOutput {
+                value: e,
+                fallback: false,
+            }
+        }
+    }
+
+    fn params() -> C2cParams {
+        C2cParams {
+            target_deg: 65.0,
+            burst_pw_us: 150.0,
+            frequency_hz: 20.0,
+            slot: 0,
+            c2c: C2cConfig::default(),
+        }
+    }
+
+    fn input(t_s: f64, angle_deg: f64, applied: f32) -> ControlInput {
+        ControlInput {
+            tick: (t_s * 100.0).round() as u64,
+            t_ns: (t_s * 1e9).round() as u64,
+            dt_s: 0.01,
+            angle_deg,
+            velocity_dps: 0.0,
+            sensor_ok: true,
+            applied_pw_us: [applied, 0.0, 0.0, 0.0],
+        }
+    }
+
+    #[test]
+    fn first_burst_starts_after_the_start_delay_and_lasts_t_on() {
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 85.0,
+            velocity_dps: 0.0,
+        });
+        let mut out = PwRequest::zero();
+        let mut on_ticks = 0;
+        for n in 0..200 {
+            let t = f64::from(n) * 0.01;
+            c.update(&input(t, 85.0, 0.0), &mut out);
+            if t < 1.0 {
+                assert_eq!(out.pw_us[0], 0.0, "nothing before start_delay_s");
+            }
+            if out.pw_us[0] > 0.0 {
+                assert_eq!(out.pw_us[0], 150.0);
+                on_ticks += 1;
+            }
+        }
+        assert_eq!(on_ticks, 20, "T_on(0) = 0.2 s at 100 Hz");
+    }
+
+    /// Drive the controller with a swing whose extension peak is `ext(k)`.
+    fn run_cycles(
+        c: &mut C2cController,
+        ext: impl Fn(u32) -> f64,
+        cycles: u32,
+    ) -> Vec<CycleRecord> {
+        let mut out = PwRequest::zero();
+        let mut records = Vec::new();
+        let mut t = 0.0;
+        // rest, then cycles of 1 s: 0.5 s extension from 100 to ext, 0.5 s flexion back to 100.
+        while t < 1.0 {
+            c.update(&input(t, 100.0, 0.0), &mut out);
+            t += 0.01;
+        }
+        for k in 0..cycles {
+            let e = ext(k);
+            for n in 0..100 {
+                let phase = f64::from(n) / 100.0;
+                let a = e + (100.0 - e) * (0.5 + 0.5 * (2.0 * std::f64::consts::PI * phase).cos());
+                c.update(&input(t, a, out.pw_us[0]), &mut out);
+                if let Some(r) = out.cycle {
+                    records.push(r);
+                }
+                t += 0.01;
+            }
+        }
+        records
+    }
+
+    #[test]
+    fn under_extension_lengthens_the_burst_and_over_extension_shortens_it() {
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 100.0,
+            velocity_dps: 0.0,
+        });
+        let recs = run_cycles(&mut c, |_| 80.0, 3);
+        assert!(!recs.is_empty());
+        for w in recs.windows(2) {
+            assert!(
+                w[1].next_burst_s > w[0].next_burst_s,
+                "e > 0 → longer bursts: {recs:?}"
+            );
+        }
+        assert!((recs[0].error_deg - 15.0).abs() < 0.5, "{recs:?}");
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 100.0,
+            velocity_dps: 0.0,
+        });
+        let recs = run_cycles(&mut c, |_| 40.0, 3);
+        for w in recs.windows(2) {
+            assert!(
+                w[1].next_burst_s < w[0].next_burst_s,
+                "e < 0 → shorter bursts: {recs:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn burst_is_bounded_by_t_on_max_and_flags_saturation() {
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 100.0,
+            velocity_dps: 0.0,
+        });
+        let recs = run_cycles(&mut c, |_| 95.0, 30);
+        let last = recs.last().expect("cycles");
+        assert_eq!(last.next_burst_s, C2cConfig::default().t_on_max_s);
+        let mut out = PwRequest::zero();
+        c.update(&input(100.0, 100.0, 0.0), &mut out);
+        assert_ne!(out.flags & request_flags::BURST_SATURATED, 0);
+    }
+
+    #[test]
+    fn cycle_records_count_from_one_and_carry_the_delivered_burst() {
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 100.0,
+            velocity_dps: 0.0,
+        });
+        let recs = run_cycles(&mut c, |_| 65.0, 4);
+        assert_eq!(recs.first().map(|r| r.cycle), Some(1));
+        for r in &recs {
+            assert!(r.error_deg.abs() < 0.5, "{r:?}");
+            // The controller sees the applied pw one tick late; the burst is 0.2 s.
+            assert!((r.burst_s - 0.2).abs() <= 0.011, "{r:?}");
+        }
+    }
+
+    #[test]
+    fn a_dead_swing_gets_a_restart_burst() {
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 90.0,
+            velocity_dps: 0.0,
+        });
+        let mut out = PwRequest::zero();
+        let mut bursts = 0;
+        let mut was_on = false;
+        let mut restarts = 0;
+        for n in 0..1000 {
+            let t = f64::from(n) * 0.01;
+            c.update(&input(t, 90.0, 0.0), &mut out);
+            let on = out.pw_us[0] > 0.0;
+            if on && !was_on {
+                bursts += 1;
+            }
+            was_on = on;
+            if out.flags & request_flags::RESTART_BURST != 0 {
+                restarts += 1;
+            }
+        }
+        // Start burst at 1 s, restarts every 3 s after: 4, 7 (and 10 is outside).
+        assert_eq!(bursts, 3);
+        assert_eq!(restarts, 2);
+    }
+
+    #[test]
+    fn nan_angle_gives_no_output() {
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 90.0,
+            velocity_dps: 0.0,
+        });
+        let mut out = PwRequest::zero();
+        for n in 0..300 {
+            c.update(&input(f64::from(n) * 0.01, f64::NAN, 0.0), &mut out);
+            assert_eq!(out.pw_us[0], 0.0);
+        }
+    }
+
+    #[test]
+    fn trend_slope_is_least_squares() {
+        assert!((slope(&[1.0, 2.0, 3.0, 4.0]) - 1.0).abs() < 1e-12);
+        assert!(slope(&[1.0]).is_nan());
+    }
+}
