@@ -19,7 +19,7 @@ mod trajectory;
 
 pub use c2c::{C2cController, C2cParams};
 pub use cycle::{CycleDetector, CycleEvent, DetectorConfig};
-pub use rules::{RuleBase, RuleOutput};
+pub use rules::{FisRules, RuleBase, RuleOutput};
 pub use simple::{
     ConstantController, CycleTracker, PendulumTest, Segment, StimTest, StimTestPattern, prbs_bits,
 };
@@ -171,20 +171,68 @@ pub trait Controller: Send {
     fn name(&self) -> &'static str;
 }
 
+/// The built-in c2c rule base (models.md §6.3), compiled in from `config/fis/`.
+pub const C2C_DEFAULT_FIS: &str = include_str!("../../config/fis/c2c-default.fis");
+/// The built-in trajectory rule base (models.md §7.2), compiled in from `config/fis/`.
+pub const TRAJECTORY_DEFAULT_FIS: &str = include_str!("../../config/fis/trajectory-default.fis");
+
 /// Why a controller could not be built from the configuration.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControllerBuildError {
-    /// A controller kind this build does not provide yet.
-    #[error("controller.kind = \"{0}\" is not available in this build")]
-    Unavailable(&'static str),
-    /// The rule base file could not be used.
-    #[error("{path}: {message}")]
+    /// The rule base (built-in or `controller.fis`) could not be used.
+    #[error("controller.fis: {message}")]
     RuleBase {
-        /// The file.
-        path: String,
-        /// Its one-line error.
+        /// One line saying what is wrong with which file.
         message: String,
     },
+    /// The trajectory controller needs θ_rest and T_n and could not derive them.
+    #[error("controller.trajectory: {message}; set controller.trajectory.rest_deg and period_s")]
+    NaturalSwing {
+        /// Why the simulated pendulum test failed.
+        message: String,
+    },
+}
+
+/// Load the rule base: the user's `controller.fis` or the built-in one; the fallback when no
+/// rule fires is 0 (no stimulation / no change) whatever the file says (models.md §4).
+fn rule_base(
+    cfg: &crate::config::Config,
+    builtin: &str,
+    builtin_name: &str,
+    weights: Option<&[f64]>,
+) -> Result<rules::FisRules, ControllerBuildError> {
+    let rb = |message: String| ControllerBuildError::RuleBase { message };
+    let fis = match cfg.controller_fis_path() {
+        Some(path) => crate::fuzzy::load_path(&path).map_err(|e| rb(e.to_string()))?,
+        None => crate::fuzzy::parse_fis(builtin, builtin_name).map_err(|e| rb(e.to_string()))?,
+    };
+    let name = cfg.controller_fis_path().map_or_else(|| builtin_name.to_string(), |p| p.display().to_string());
+    rules::FisRules::check_shape(&fis).map_err(|m| rb(format!("{name}: {m}")))?;
+    let mut fis = fis.with_fallback(0, 0.0).map_err(|e| rb(format!("{name}: {e}")))?;
+    if let Some(w) = weights {
+        fis = fis.with_rule_weights(w).map_err(|e| rb(format!("{name} with controller.trajectory.weights: {e}")))?;
+    }
+    Ok(rules::FisRules::new(fis))
+}
+
+/// θ_rest and T_n for the trajectory reference: from `[controller.trajectory]`, else from a
+/// simulated pendulum test of the configured plant (models.md §7.1, §7.3).
+pub fn natural_swing(cfg: &crate::config::Config) -> Result<NaturalSwing, ControllerBuildError> {
+    let t = &cfg.controller.trajectory;
+    if let (Some(rest_deg), Some(period_s)) = (t.rest_deg, t.period_s) {
+        return Ok(NaturalSwing { rest_deg, period_s });
+    }
+    let sim = crate::model::analysis::simulate_pendulum_test(cfg, &crate::model::analysis::PendulumTest::default())
+        .map_err(|e| ControllerBuildError::NaturalSwing { message: format!("simulated pendulum test failed: {e}") })?;
+    let period_s = match t.period_s.or(sim.period_s()) {
+        Some(p) => p,
+        None => {
+            return Err(ControllerBuildError::NaturalSwing {
+                message: "the simulated pendulum test shows fewer than two swing cycles".to_string(),
+            });
+        }
+    };
+    Ok(NaturalSwing { rest_deg: t.rest_deg.unwrap_or(sim.rest_deg()), period_s })
 }
 
 /// Build the controller of `cfg`.
@@ -195,7 +243,37 @@ pub fn build(cfg: &crate::config::Config) -> Result<Box<dyn Controller>, Control
         ControllerKind::PendulumTest => Box::new(PendulumTest::new()),
         ControllerKind::Constant => Box::new(ConstantController::new(cfg.controller.pw_us, slot)),
         ControllerKind::StimTest => Box::new(StimTest::new(&cfg.controller.stim_test, slot)),
-        ControllerKind::C2c => return Err(ControllerBuildError::Unavailable("c2c")),
-        ControllerKind::Trajectory => return Err(ControllerBuildError::Unavailable("trajectory")),
+        ControllerKind::C2c => {
+            let rules = rule_base(cfg, C2C_DEFAULT_FIS, "<built-in config/fis/c2c-default.fis>", None)?;
+            Box::new(C2cController::new(
+                C2cParams {
+                    target_deg: cfg.controller.target_deg,
+                    burst_pw_us: cfg.controller.burst_pw_us,
+                    frequency_hz: cfg.stimulator.frequency_hz,
+                    slot,
+                    c2c: cfg.controller.c2c.clone(),
+                },
+                Box::new(rules),
+            ))
+        }
+        ControllerKind::Trajectory => {
+            let t = &cfg.controller.trajectory;
+            let weights: Option<Vec<f64>> = t.weights.as_ref().map(|w| w.iter().flatten().copied().collect());
+            let rules =
+                rule_base(cfg, TRAJECTORY_DEFAULT_FIS, "<built-in config/fis/trajectory-default.fis>", weights.as_deref())?;
+            Box::new(TrajectoryController::new(
+                TrajectoryParams {
+                    swing: natural_swing(cfg)?,
+                    amplitude_deg: t.amplitude_deg,
+                    k_e_per_deg: t.k_e_per_deg,
+                    k_ce_per_dps: t.k_ce_per_dps,
+                    pw_offset_us: t.pw_offset_us,
+                    pw_span_us: t.pw_span_us,
+                    u_min: t.u_min,
+                    slot,
+                },
+                Box::new(rules),
+            ))
+        }
     })
 }

@@ -711,7 +711,7 @@ fn code(c: Clause) -> i16 {
     i16::try_from(c.matlab_code()).unwrap_or(0)
 }
 
-fn derive_tables(inputs: &[InputVar], outputs: &[OutputVar], rules: &[Rule]) -> Tables {
+pub(crate) fn derive_tables(inputs: &[InputVar], outputs: &[OutputVar], rules: &[Rule]) -> Tables {
     let mut t = Tables::default();
     for v in inputs {
         t.in_off.push(t.in_mfs.len());

@@ -103,6 +103,13 @@ pub enum FisBuildErrorKind {
     },
     /// A rule without any consequent.
     NoConsequent,
+    /// A replacement weight table with the wrong number of entries.
+    WeightCount {
+        /// Rules in the system.
+        expected: usize,
+        /// Weights given.
+        found: usize,
+    },
     /// A rule weight outside `[0, 1]`.
     Weight {
         /// As given.
@@ -189,6 +196,10 @@ impl fmt::Display for FisBuildErrorKind {
                 "'{variable}' has no term {index} (expected 1..={count}, or 0 for none)"
             ),
             K::NoConsequent => f.write_str("the rule has no consequent"),
+            K::WeightCount { expected, found } => write!(
+                f,
+                "wrong number of rule weights (expected {expected}, one per rule, found {found})"
+            ),
             K::Weight { weight } => {
                 write!(f, "invalid rule weight (expected 0..=1, found {weight})")
             }

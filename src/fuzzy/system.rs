@@ -376,6 +376,34 @@ impl Fis {
         Ok(self)
     }
 
+    /// The same system with every rule weight replaced, in rule order (e.g. weights tuned by
+    /// `fesd tune` and stored in subject.toml). Pruning follows the new weights.
+    ///
+    /// # Errors
+    /// The table does not have one weight per rule, or a weight is outside `[0, 1]`.
+    pub fn with_rule_weights(mut self, weights: &[f64]) -> Result<Self, super::error::FisBuildError> {
+        use super::error::{BuildSite, FisBuildError, FisBuildErrorKind};
+        if weights.len() != self.rules.len() {
+            return Err(FisBuildError {
+                site: BuildSite::System,
+                place: String::new(),
+                kind: FisBuildErrorKind::WeightCount { expected: self.rules.len(), found: weights.len() },
+            });
+        }
+        for (r, (rule, &w)) in self.rules.iter_mut().zip(weights).enumerate() {
+            if !(w.is_finite() && (0.0..=1.0).contains(&w)) {
+                return Err(FisBuildError {
+                    site: BuildSite::Rule(r),
+                    place: format!("rule {}", r + 1),
+                    kind: FisBuildErrorKind::Weight { weight: w },
+                });
+            }
+            rule.weight = w;
+        }
+        self.tables = super::builder::derive_tables(&self.inputs, &self.outputs, &self.rules);
+        Ok(self)
+    }
+
     /// Rule `r` in words, fuzzylite style:
     /// `if e is NB and ce is not PS then du is Z with 0.8`.
     #[must_use]
