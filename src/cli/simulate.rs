@@ -109,6 +109,8 @@ fn app_error(e: SimulateError) -> AppError {
     match e {
         SimulateError::Config(c) => AppError::Config(c),
         SimulateError::NoDuration => AppError::Usage(e.to_string()),
+        // A rule base the controller cannot use is a bad input file, like a bad config.
+        SimulateError::Controller(c) => AppError::Input(c.to_string()),
         other => AppError::Runtime(other.to_string()),
     }
 }

@@ -206,11 +206,17 @@ fn rule_base(
         Some(path) => crate::fuzzy::load_path(&path).map_err(|e| rb(e.to_string()))?,
         None => crate::fuzzy::parse_fis(builtin, builtin_name).map_err(|e| rb(e.to_string()))?,
     };
-    let name = cfg.controller_fis_path().map_or_else(|| builtin_name.to_string(), |p| p.display().to_string());
+    let name = cfg
+        .controller_fis_path()
+        .map_or_else(|| builtin_name.to_string(), |p| p.display().to_string());
     rules::FisRules::check_shape(&fis).map_err(|m| rb(format!("{name}: {m}")))?;
-    let mut fis = fis.with_fallback(0, 0.0).map_err(|e| rb(format!("{name}: {e}")))?;
+    let mut fis = fis
+        .with_fallback(0, 0.0)
+        .map_err(|e| rb(format!("{name}: {e}")))?;
     if let Some(w) = weights {
-        fis = fis.with_rule_weights(w).map_err(|e| rb(format!("{name} with controller.trajectory.weights: {e}")))?;
+        fis = fis
+            .with_rule_weights(w)
+            .map_err(|e| rb(format!("{name} with controller.trajectory.weights: {e}")))?;
     }
     Ok(rules::FisRules::new(fis))
 }
@@ -222,17 +228,26 @@ pub fn natural_swing(cfg: &crate::config::Config) -> Result<NaturalSwing, Contro
     if let (Some(rest_deg), Some(period_s)) = (t.rest_deg, t.period_s) {
         return Ok(NaturalSwing { rest_deg, period_s });
     }
-    let sim = crate::model::analysis::simulate_pendulum_test(cfg, &crate::model::analysis::PendulumTest::default())
-        .map_err(|e| ControllerBuildError::NaturalSwing { message: format!("simulated pendulum test failed: {e}") })?;
+    let sim = crate::model::analysis::simulate_pendulum_test(
+        cfg,
+        &crate::model::analysis::PendulumTest::default(),
+    )
+    .map_err(|e| ControllerBuildError::NaturalSwing {
+        message: format!("simulated pendulum test failed: {e}"),
+    })?;
     let period_s = match t.period_s.or(sim.period_s()) {
         Some(p) => p,
         None => {
             return Err(ControllerBuildError::NaturalSwing {
-                message: "the simulated pendulum test shows fewer than two swing cycles".to_string(),
+                message: "the simulated pendulum test shows fewer than two swing cycles"
+                    .to_string(),
             });
         }
     };
-    Ok(NaturalSwing { rest_deg: t.rest_deg.unwrap_or(sim.rest_deg()), period_s })
+    Ok(NaturalSwing {
+        rest_deg: t.rest_deg.unwrap_or(sim.rest_deg()),
+        period_s,
+    })
 }
 
 /// Build the controller of `cfg`.
@@ -244,7 +259,12 @@ pub fn build(cfg: &crate::config::Config) -> Result<Box<dyn Controller>, Control
         ControllerKind::Constant => Box::new(ConstantController::new(cfg.controller.pw_us, slot)),
         ControllerKind::StimTest => Box::new(StimTest::new(&cfg.controller.stim_test, slot)),
         ControllerKind::C2c => {
-            let rules = rule_base(cfg, C2C_DEFAULT_FIS, "<built-in config/fis/c2c-default.fis>", None)?;
+            let rules = rule_base(
+                cfg,
+                C2C_DEFAULT_FIS,
+                "<built-in config/fis/c2c-default.fis>",
+                None,
+            )?;
             Box::new(C2cController::new(
                 C2cParams {
                     target_deg: cfg.controller.target_deg,
@@ -258,9 +278,16 @@ pub fn build(cfg: &crate::config::Config) -> Result<Box<dyn Controller>, Control
         }
         ControllerKind::Trajectory => {
             let t = &cfg.controller.trajectory;
-            let weights: Option<Vec<f64>> = t.weights.as_ref().map(|w| w.iter().flatten().copied().collect());
-            let rules =
-                rule_base(cfg, TRAJECTORY_DEFAULT_FIS, "<built-in config/fis/trajectory-default.fis>", weights.as_deref())?;
+            let weights: Option<Vec<f64>> = t
+                .weights
+                .as_ref()
+                .map(|w| w.iter().flatten().copied().collect());
+            let rules = rule_base(
+                cfg,
+                TRAJECTORY_DEFAULT_FIS,
+                "<built-in config/fis/trajectory-default.fis>",
+                weights.as_deref(),
+            )?;
             Box::new(TrajectoryController::new(
                 TrajectoryParams {
                     swing: natural_swing(cfg)?,

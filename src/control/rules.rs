@@ -34,7 +34,11 @@ impl FisRules {
     #[must_use]
     pub fn new(fis: Fis) -> Self {
         let scratch = FisScratch::new(&fis);
-        Self { fis, scratch, out: [0.0] }
+        Self {
+            fis,
+            scratch,
+            out: [0.0],
+        }
     }
 
     /// `Ok` when `fis` has two inputs and one output, else what it has instead.
@@ -43,7 +47,9 @@ impl FisRules {
         if i == 2 && o == 1 {
             Ok(())
         } else {
-            Err(format!("the controller needs a rule base with 2 inputs and 1 output (found {i} inputs, {o} outputs)"))
+            Err(format!(
+                "the controller needs a rule base with 2 inputs and 1 output (found {i} inputs, {o} outputs)"
+            ))
         }
     }
 
@@ -57,9 +63,15 @@ impl FisRules {
 impl RuleBase for FisRules {
     fn eval(&mut self, x1: f64, x2: f64) -> RuleOutput {
         match self.fis.eval(&[x1, x2], &mut self.out, &mut self.scratch) {
-            Ok(status) => RuleOutput { value: self.out[0], fallback: status.any_fallback() },
+            Ok(status) => RuleOutput {
+                value: self.out[0],
+                fallback: status.any_fallback(),
+            },
             // Only a shape mismatch can fail, which `check_shape` rules out; answer "no change".
-            Err(_) => RuleOutput { value: 0.0, fallback: true },
+            Err(_) => RuleOutput {
+                value: 0.0,
+                fallback: true,
+            },
         }
     }
 }

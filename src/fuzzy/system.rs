@@ -381,13 +381,19 @@ impl Fis {
     ///
     /// # Errors
     /// The table does not have one weight per rule, or a weight is outside `[0, 1]`.
-    pub fn with_rule_weights(mut self, weights: &[f64]) -> Result<Self, super::error::FisBuildError> {
+    pub fn with_rule_weights(
+        mut self,
+        weights: &[f64],
+    ) -> Result<Self, super::error::FisBuildError> {
         use super::error::{BuildSite, FisBuildError, FisBuildErrorKind};
         if weights.len() != self.rules.len() {
             return Err(FisBuildError {
                 site: BuildSite::System,
                 place: String::new(),
-                kind: FisBuildErrorKind::WeightCount { expected: self.rules.len(), found: weights.len() },
+                kind: FisBuildErrorKind::WeightCount {
+                    expected: self.rules.len(),
+                    found: weights.len(),
+                },
             });
         }
         for (r, (rule, &w)) in self.rules.iter_mut().zip(weights).enumerate() {

@@ -23,7 +23,7 @@ pub enum SimulateError {
     #[error("simulated leg: {0}")]
     Plant(#[from] PlantBuildError),
     /// The controller could not be built.
-    #[error("controller: {0}")]
+    #[error("{0}")]
     Controller(#[from] ControllerBuildError),
     /// The recording failed.
     #[error("{0}")]

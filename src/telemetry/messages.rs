@@ -264,6 +264,9 @@ cdr_message! {
         pub burst_s: f64,
         /// Burst duration the controller will use in the next cycle [s]; NaN if none.
         pub next_burst_s: f64,
+        /// c2c fatigue indicator: slope of the burst duration over the last 10 cycles
+        /// [s per cycle]; NaN until known.
+        pub t_on_trend_s_per_cycle: f64,
         /// Tick on which the cycle completed.
         pub tick: u64,
         /// Time of that tick since session start [ns].
@@ -282,6 +285,7 @@ impl CycleMsg {
             error_deg: c.error_deg,
             burst_s: c.burst_s,
             next_burst_s: c.next_burst_s,
+            t_on_trend_s_per_cycle: c.t_on_trend_s_per_cycle,
             tick,
             t_ns,
         }
