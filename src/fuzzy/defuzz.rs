@@ -24,8 +24,15 @@ pub fn defuzzify(method: IntegralDefuzz, xs: &[f64], mu: &[f64], total: f64) -> 
     match method {
         IntegralDefuzz::Centroid => {
             let moment: f64 = xs.iter().zip(mu).map(|(x, m)| x * m).sum();
-            moment / total
+            // A weighted mean of the samples lies within them; rounding of the two sums can
+            // put it an ulp outside, which an output range check must never see.
+            let (lo, hi) = (
+                xs.first().copied().unwrap_or(f64::NAN),
+                xs.last().copied().unwrap_or(f64::NAN),
+            );
+            (moment / total).clamp(lo.min(hi), hi.max(lo))
         }
+
         IntegralDefuzz::Bisector => {
             let half = 0.5 * total;
             let mut acc = 0.0;
@@ -57,7 +64,8 @@ pub fn defuzzify(method: IntegralDefuzz, xs: &[f64], mu: &[f64], total: f64) -> 
             match method {
                 IntegralDefuzz::Som => first,
                 IntegralDefuzz::Lom => last,
-                _ => sum / count as f64,
+                // The mean of maximum samples, kept within them against rounding.
+                _ => (sum / count as f64).clamp(first.min(last), last.max(first)),
             }
         }
     }
@@ -71,6 +79,15 @@ mod tests {
 
     fn run(m: IntegralDefuzz, mu: &[f64]) -> f64 {
         defuzzify(m, &XS, mu, area(mu))
+    }
+
+    #[test]
+    fn centroid_never_leaves_the_sampled_range_by_rounding() {
+        // The case proptest found: a weighted mean one ulp above the last sample.
+        let xs = [-3.3471499981357566, 0.2, 3.7413445512600796];
+        let mu = [1e-300, 1e-300, 0.7];
+        let c = defuzzify(IntegralDefuzz::Centroid, &xs, &mu, area(&mu));
+        assert!(c <= xs[2] && c >= xs[0], "{c}");
     }
 
     #[test]

@@ -133,10 +133,12 @@ impl Grid {
                 if self.points < 2 {
                     0.5 * (lo + hi)
                 } else {
-                    lo + i * ((hi - lo) / (n - 1.0))
+                    // Rounding of lo + i·step can overshoot hi by an ulp: the samples (and so
+                    // every defuzzified value) must stay inside the output range.
+                    (lo + i * ((hi - lo) / (n - 1.0))).min(hi)
                 }
             }
-            GridPlacement::Midpoints => lo + (i + 0.5) * ((hi - lo) / n),
+            GridPlacement::Midpoints => (lo + (i + 0.5) * ((hi - lo) / n)).min(hi),
         }
     }
 
