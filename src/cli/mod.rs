@@ -5,7 +5,10 @@
 //! 2 usage or configuration error; 3 stopped by the operator; 4 emergency stop.
 
 mod check;
+mod run;
+mod signals;
 mod simulate;
+mod stop;
 
 use std::path::PathBuf;
 
@@ -45,6 +48,8 @@ pub enum Command {
     Check(ConfigArgs),
     /// The configured session on the simulated leg, as fast as the CPU allows.
     Simulate(SimulateArgs),
+    /// Stop a running session through its live interface (iceoryx2).
+    Stop(StopArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -70,6 +75,29 @@ pub struct RunArgs {
     /// Recording path (overrides session.record).
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
+    /// Also write the session summary with the latency histograms as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub summary_json: Option<PathBuf>,
+}
+
+/// Arguments of `stop`.
+#[derive(Debug, Args, Clone)]
+pub struct StopArgs {
+    /// Instance of the session (telemetry.instance; NAME of fesd@NAME).
+    #[arg(long, value_name = "NAME", default_value = "default")]
+    pub service: String,
+    /// Emergency stop: zero output at once instead of ramping down.
+    #[arg(long)]
+    pub emergency: bool,
+    /// Seconds to wait for the session's answer.
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    pub timeout: f64,
+    /// Wait until the session has ended.
+    #[arg(long)]
+    pub wait: bool,
+    /// Seconds --wait waits at most.
+    #[arg(long = "wait-s", value_name = "S", default_value_t = 30.0)]
+    pub wait_s: f64,
 }
 
 /// Arguments of `simulate`.
@@ -161,15 +189,8 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
     match cli.command {
         Some(Command::Check(args)) => check::run(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
-        Some(Command::Run(args)) => run_session(&args),
-        None => run_session(&cli.run),
+        Some(Command::Run(args)) => run::run(&args),
+        Some(Command::Stop(args)) => stop::run(&args),
+        None => run::run(&cli.run),
     }
-}
-
-fn run_session(args: &RunArgs) -> Result<Outcome, AppError> {
-    let _cfg = load_config(&args.cfg, &[])?;
-    Err(AppError::Runtime(
-        "fesd run: the real-time loop is not part of this build yet; use `fesd simulate`"
-            .to_string(),
-    ))
 }

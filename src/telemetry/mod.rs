@@ -6,10 +6,22 @@
 //! channels of architecture.md §5, and the bridge publishes live state on iceoryx2.
 //! Nothing here may be called from the rt thread.
 
+pub mod bridge;
+pub mod live;
 mod record;
+mod recorder_thread;
 mod sink;
 mod summary;
 
+pub use bridge::{
+    BridgeCreateError, BridgeReport, BridgeSettings, BridgeThread, CommandClient, CommandSendError,
+    spawn_bridge,
+};
+pub use live::StateSample;
 pub use record::{OperatorCmd, TickRecord};
+pub use recorder_thread::{
+    EventChannel, EventSender, RecorderJoinError, RecorderReport, RecorderThread, SessionEvent,
+    merge_summaries, spawn_recorder,
+};
 pub use sink::{NullSink, RecordSink, RecordWriteError, VecSink};
 pub use summary::{LatencySummary, SessionSummary};

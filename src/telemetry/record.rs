@@ -81,8 +81,10 @@ pub struct TickRecord {
     pub overruns: u32,
     /// Deadlines missed so far (woke later than one period).
     pub missed_deadlines: u32,
-    /// Records the rt thread could not queue so far (per queue, max).
+    /// Records the rt thread could not queue for the recorder so far.
     pub queue_drops: u32,
+    /// Records the rt thread could not queue for the live bridge so far.
+    pub live_drops: u32,
     /// Goniometer samples drained this tick (`/fesd/sensor/raw`).
     pub samples: SampleBuf,
     /// Stimulator frames of this tick (`/fesd/stim/tx`, `/fesd/stim/rx`).
@@ -120,6 +122,7 @@ impl Default for TickRecord {
             overruns: 0,
             missed_deadlines: 0,
             queue_drops: 0,
+            live_drops: 0,
             samples: SampleBuf::default(),
             frames: FrameLog::default(),
             cycle: None,

@@ -48,6 +48,14 @@ pub struct SessionSummary {
     pub dropped_records: u32,
     /// Wake-up latency, for real-time sessions.
     pub latency: Option<LatencySummary>,
+    /// Work per tick (wake-up to end of step), for real-time sessions.
+    pub exec: Option<LatencySummary>,
+    /// Deadlines skipped after overruns.
+    pub skipped_periods: u64,
+    /// Records dropped by a full live (bridge) queue; the recording is unaffected.
+    pub live_dropped_records: u32,
+    /// Why the session ended, in a few words (empty when not known, e.g. in `simulate`).
+    pub end_reason: String,
 }
 
 impl SessionSummary {
@@ -139,10 +147,28 @@ impl fmt::Display for SessionSummary {
                 l.p50_us, l.p99_us, l.p999_us, l.max_us
             )?;
         }
+        if let Some(l) = self.exec {
+            writeln!(
+                f,
+                "tick work [us]: p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}",
+                l.p50_us, l.p99_us, l.p999_us, l.max_us
+            )?;
+        }
+        if !self.end_reason.is_empty() {
+            writeln!(f, "ended: {}", self.end_reason)?;
+        }
         write!(
             f,
             "overruns: {}, missed deadlines: {}, dropped records: {}, faults: {:#06x}",
             self.overruns, self.missed_deadlines, self.dropped_records, self.fault_flags
-        )
+        )?;
+        if self.skipped_periods > 0 || self.live_dropped_records > 0 {
+            write!(
+                f,
+                "\nskipped periods: {}, dropped live samples: {}",
+                self.skipped_periods, self.live_dropped_records
+            )?;
+        }
+        Ok(())
     }
 }

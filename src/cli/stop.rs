@@ -1,0 +1,81 @@
+//! `fesd stop [--service NAME] [--emergency] [--wait]`: send STOP (ramp down, then Stop) or
+//! EMERGENCY_STOP (zero output at once) to a running session through its iceoryx2 command
+//! service `fesd/NAME/command`, and report the daemon's answer.
+//!
+//! Exit codes: 0 the session accepted the command (and, with `--wait`, has ended); 1 no session
+//! runs as NAME, it refused, did not answer, or did not end in time; 2 usage.
+
+use std::time::Duration;
+
+use super::{AppError, Outcome, StopArgs};
+use crate::telemetry::CommandClient;
+use crate::telemetry::live::{
+    COMMAND_EMERGENCY_STOP, COMMAND_STOP, REPLY_ACCEPTED, REPLY_SESSION_ENDED,
+};
+
+/// `--service` takes the instance name (`default`, or NAME of `fesd@NAME`); the service
+/// prefix and suffix are accepted too, as users copy them from logs.
+fn instance_of(service: &str) -> &str {
+    let s = service.strip_prefix("fesd/").unwrap_or(service);
+    let s = s.strip_suffix("/command").unwrap_or(s);
+    s.trim_end_matches('/')
+}
+
+fn seconds(v: f64, flag: &str) -> Result<Duration, AppError> {
+    Duration::try_from_secs_f64(v)
+        .map_err(|_| AppError::Usage(format!("{flag} {v}: give a number of seconds >= 0")))
+}
+
+pub(super) fn run(args: &StopArgs) -> Result<Outcome, AppError> {
+    let instance = instance_of(&args.service);
+    if instance.is_empty() {
+        return Err(AppError::Usage(
+            "--service needs an instance name, e.g. --service default".to_string(),
+        ));
+    }
+    let timeout = seconds(args.timeout, "--timeout")?;
+    let (code, name) = if args.emergency {
+        (COMMAND_EMERGENCY_STOP, "EMERGENCY_STOP")
+    } else {
+        (COMMAND_STOP, "STOP")
+    };
+    let client = CommandClient::connect(instance).map_err(|e| AppError::Runtime(e.to_string()))?;
+    let reply = client
+        .send(code, timeout)
+        .map_err(|e| AppError::Runtime(e.to_string()))?;
+    match reply.status {
+        REPLY_ACCEPTED => println!("fesd/{instance}: {name} accepted after tick {}", reply.tick),
+        REPLY_SESSION_ENDED => {
+            return Err(AppError::Runtime(format!(
+                "fesd/{instance}: the session has already ended; nothing to stop"
+            )));
+        }
+        other => {
+            return Err(AppError::Runtime(format!(
+                "fesd/{instance} refused {name} (status {other})"
+            )));
+        }
+    }
+    if args.wait {
+        let wait = seconds(args.wait_s, "--wait-s")?;
+        if !client.wait_for_session_end(wait) {
+            return Err(AppError::Runtime(format!(
+                "fesd/{instance} accepted {name} but did not report the end of its session within {wait:?}"
+            )));
+        }
+        println!("fesd/{instance}: session ended");
+    }
+    Ok(Outcome::Completed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::instance_of;
+
+    #[test]
+    fn service_names_reduce_to_the_instance() {
+        assert_eq!(instance_of("default"), "default");
+        assert_eq!(instance_of("fesd/lab2"), "lab2");
+        assert_eq!(instance_of("fesd/lab2/command"), "lab2");
+    }
+}
