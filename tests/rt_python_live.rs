@@ -54,8 +54,14 @@ fn the_python_ctypes_mirror_has_the_rust_layout() {
     assert_eq!(code, Some(0), "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).expect("layout json");
     let state = &v["fesd::StateSample::v1"];
-    assert_eq!(state["size"].as_u64(), Some(size_of::<StateSample>() as u64));
-    assert_eq!(state["align"].as_u64(), Some(align_of::<StateSample>() as u64));
+    assert_eq!(
+        state["size"].as_u64(),
+        Some(size_of::<StateSample>() as u64)
+    );
+    assert_eq!(
+        state["align"].as_u64(),
+        Some(align_of::<StateSample>() as u64)
+    );
     let fields = offsets!(StateSample;
         tick, t_ns, session_start_unix_ns, knee_angle_deg, knee_velocity_dps, raw_angle_deg,
         reference_deg, active_moment_nm, true_angle_deg, cycle_max_flexion_deg,
@@ -67,13 +73,23 @@ fn the_python_ctypes_mirror_has_the_rust_layout() {
     let py_offsets = state["offsets"].as_object().expect("offsets");
     assert_eq!(py_offsets.len(), fields.len(), "field count differs");
     for (name, off) in fields {
-        assert_eq!(py_offsets[name].as_u64(), Some(off as u64), "offset of {name}");
+        assert_eq!(
+            py_offsets[name].as_u64(),
+            Some(off as u64),
+            "offset of {name}"
+        );
     }
     let req = &v["fesd::CommandRequest::v1"];
-    assert_eq!(req["size"].as_u64(), Some(size_of::<CommandRequest>() as u64));
+    assert_eq!(
+        req["size"].as_u64(),
+        Some(size_of::<CommandRequest>() as u64)
+    );
     let rep = &v["fesd::CommandReply::v1"];
     assert_eq!(rep["size"].as_u64(), Some(size_of::<CommandReply>() as u64));
-    assert_eq!(rep["offsets"]["tick"].as_u64(), Some(offset_of!(CommandReply, tick) as u64));
+    assert_eq!(
+        rep["offsets"]["tick"].as_u64(),
+        Some(offset_of!(CommandReply, tick) as u64)
+    );
 }
 
 #[test]
@@ -94,7 +110,16 @@ fn a_python_subscriber_reads_live_state_and_its_stop_is_obeyed() {
     );
     let (code, out, err) = run_py(
         &py,
-        &["state", "--service", &d.instance, "--count", "30", "--json", "--timeout", "10"],
+        &[
+            "state",
+            "--service",
+            &d.instance,
+            "--count",
+            "30",
+            "--json",
+            "--timeout",
+            "10",
+        ],
     );
     assert_eq!(code, Some(0), "python subscriber failed: {err}");
     let samples: Vec<serde_json::Value> = out
@@ -111,7 +136,10 @@ fn a_python_subscriber_reads_live_state_and_its_stop_is_obeyed() {
         assert_eq!(s["rate_hz"], 100);
         assert_eq!(s["channels"], 1);
         let start = s["session_start_unix_ns"].as_u64().expect("start");
-        assert!(start <= now_ns && now_ns - start < 60_000_000_000, "start {start}");
+        assert!(
+            start <= now_ns && now_ns - start < 60_000_000_000,
+            "start {start}"
+        );
         let angle = s["knee_angle_deg"].as_f64().expect("angle");
         assert!((0.0..=180.0).contains(&angle), "angle {angle}");
     }

@@ -71,7 +71,7 @@ pub struct BridgeSettings {
 pub enum BridgeCreateError {
     /// The iceoryx2 node could not be created.
     #[error(
-        "cannot create the iceoryx2 node of the live interface ({0}); /dev/shm must be writable"
+        "cannot create the iceoryx2 node of the live interface ({0}); /dev/shm and /tmp/iceoryx2 must be writable"
     )]
     Node(String),
     /// A service name is not valid for iceoryx2.
@@ -512,7 +512,9 @@ pub enum CommandSendError {
         service: String,
     },
     /// iceoryx2 could not be used at all.
-    #[error("cannot use iceoryx2 ({0}); /dev/shm must be writable")]
+    #[error(
+        "cannot use iceoryx2 ({0}); /dev/shm and /tmp/iceoryx2 must be writable, and fesd stop must run as the session's user"
+    )]
     Node(String),
     /// The instance name does not make a valid service name.
     #[error("{0} is not a valid service name; instance names are A-Z, a-z, 0-9, '-' and '_'")]
