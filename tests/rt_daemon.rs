@@ -17,10 +17,14 @@ use nix::sys::signal::Signal;
 const START: Duration = Duration::from_secs(10);
 const END: Duration = Duration::from_secs(20);
 
-/// Constant 150 µs, ramped at 1000 µs/s (15 ticks at 100 Hz), for 10 s at most.
+/// Constant 150 µs, ramped at 1000 µs/s (15 ticks at 100 Hz), for 10 s at most. The overrun
+/// streak is raised so that a loaded test machine cannot end these stop-path sessions with an
+/// overrun fault (that reaction is tested in rt_loop.rs).
 const STIMULATING: &[&str] = &[
     "--duration",
     "10",
+    "--set",
+    "rt.overrun_fault_streak=100",
     "--set",
     "controller.kind=constant",
     "--set",
@@ -133,6 +137,8 @@ fn a_second_sigint_is_an_emergency_stop() {
     let d = Daemon::start(
         "sigint2",
         &[
+            "--set",
+            "rt.overrun_fault_streak=100",
             "--set",
             "leg.initial_angle_deg=90",
             "--duration",
