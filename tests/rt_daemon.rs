@@ -340,3 +340,51 @@ fn without_privileges_best_effort_runs_and_says_so() {
     assert!(warnings[0].contains("SCHED_FIFO"), "{}", warnings[0]);
     assert!(exit.stdout.contains("wake-up latency"), "{}", exit.stdout);
 }
+
+#[test]
+fn systemd_gets_ready_then_watchdog_pings_while_the_loop_runs_then_stopping() {
+    use std::os::unix::net::UnixDatagram;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let sock_path = dir.path().join("notify.sock");
+    let sock = UnixDatagram::bind(&sock_path).expect("notify socket");
+    sock.set_read_timeout(Some(Duration::from_millis(100))).expect("timeout");
+    let d = Daemon::start_env(
+        "notify",
+        &["--duration", "10"],
+        &[
+            ("NOTIFY_SOCKET", sock_path.to_str().expect("utf-8")),
+            // 200 ms: fed every 100 ms while the heartbeat advances.
+            ("WATCHDOG_USEC", "200000"),
+        ],
+    );
+    let mut messages: Vec<String> = Vec::new();
+    let mut buf = [0u8; 4096];
+    let t0 = std::time::Instant::now();
+    let mut stopped_at = None;
+    while t0.elapsed() < Duration::from_secs(15) {
+        if let Ok(n) = sock.recv(&mut buf) {
+            messages.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+        }
+        let pings = messages.iter().filter(|m| m.contains("WATCHDOG=1")).count();
+        if stopped_at.is_none() && pings >= 5 {
+            d.signal(Signal::SIGTERM);
+            stopped_at = Some(messages.len());
+        }
+        if messages.iter().any(|m| m.contains("STOPPING=1")) {
+            break;
+        }
+    }
+    let exit = d.wait(END);
+    assert_eq!(exit.code, Some(3), "{exit:?}");
+    let ready = messages
+        .iter()
+        .position(|m| m.contains("READY=1"))
+        .unwrap_or_else(|| panic!("no READY=1 in {messages:?}"));
+    let first_ping = messages
+        .iter()
+        .position(|m| m.contains("WATCHDOG=1"))
+        .unwrap_or_else(|| panic!("no watchdog ping in {messages:?}"));
+    assert!(ready < first_ping, "watchdog fed before READY: {messages:?}");
+    assert!(stopped_at.is_some(), "too few watchdog pings: {messages:?}");
+    assert!(messages.last().is_some_and(|m| m.contains("STOPPING=1")), "{messages:?}");
+}

@@ -335,7 +335,7 @@ where
     shared.set_gate(StartGate::Go);
     let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
 
-    supervise(cfg, &shared, &signals, &events, &rt);
+    let thread_failure = supervise(cfg, &shared, &signals, &events, &rt, &recorder, &bridge);
 
     let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
     let exit = rt.join();
@@ -379,6 +379,9 @@ where
             process.memory_locked,
         )?;
     }
+    if let Some(msg) = thread_failure {
+        return Ok(Outcome::Faulted(msg));
+    }
     let Some(end) = end else {
         return Ok(Outcome::Faulted(
             "the rt thread failed (internal error); Stop was sent to the stimulator".to_string(),
@@ -406,14 +409,20 @@ where
     })
 }
 
-/// The main thread's duty while the loop runs: signals → commands, heartbeat → watchdog.
+/// The main thread's duty while the loop runs: signals → commands, heartbeat → watchdog, and
+/// the telemetry threads kept alive. Returns a message when a telemetry thread died before the
+/// loop ended (a bug): the recorder's death latches the recorder fault, the bridge's (the live
+/// view and the `fesd stop` path are gone) a normal stop.
 fn supervise(
     cfg: &Config,
     shared: &RtShared,
     signals: &TerminationSignals,
     events: &EventSender,
     rt: &crate::rt::RtThread,
-) {
+    recorder: &crate::telemetry::RecorderThread,
+    bridge: &BridgeThread,
+) -> Option<String> {
+    let mut failure: Option<String> = None;
     let watchdog_every = sd_notify::watchdog_enabled().map(|d| d / 2);
     let stall_after = HEARTBEAT_STALL_MIN.max(Duration::from_nanos(
         cfg.loop_.period_ns() * u64::from(HEARTBEAT_STALL_PERIODS),
@@ -458,7 +467,11 @@ fn supervise(
                     "the rt heartbeat advances again".to_string(),
                 );
             }
-        } else if !stalled && shared.gate() == StartGate::Go && now - last_beat_at > stall_after {
+        } else if !stalled
+            && shared.gate() == StartGate::Go
+            && !shared.is_finished()
+            && now - last_beat_at > stall_after
+        {
             stalled = true;
             shared.latch_fault(FaultFlags::HEARTBEAT);
             let msg = format!(
@@ -480,7 +493,22 @@ fn supervise(
             let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&status)]);
             last_status = now;
         }
+        if failure.is_none() && !shared.is_finished() {
+            if recorder.is_finished() {
+                shared.latch_fault(FaultFlags::RECORDER);
+                let msg = "the recorder thread ended during the session (internal error); stimulation stopped".to_string();
+                eprintln!("fesd: {msg}");
+                failure = Some(msg);
+            } else if bridge.is_finished() {
+                shared.command(OperatorCmd::Stop);
+                let msg = "the live interface thread ended during the session (internal error); the session was stopped".to_string();
+                eprintln!("fesd: {msg}");
+                events.send(0, "bridge_failed", msg.clone());
+                failure = Some(msg);
+            }
+        }
     }
+    failure
 }
 
 fn stop_bridge(bridge: BridgeThread) -> Option<crate::telemetry::BridgeReport> {

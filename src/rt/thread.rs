@@ -114,9 +114,12 @@ where
             }
             let mut clock = MonotonicClock;
             let end = run_loop(&mut clock, &mut pipe, &shared, &queues, &params, &mut stats);
+            // IMPORTANT: finished is set before the senders drop, so a telemetry thread that
+            // sees its queue close also sees the loop finished (main relies on it to tell a
+            // normal end from a telemetry thread that died).
+            shared.set_finished();
             // Dropping the senders tells the telemetry threads that no record follows.
             drop(queues);
-            shared.set_finished();
             RtExit::Ran { end, stats }
         })?;
     Ok(RtThread {

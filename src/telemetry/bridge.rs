@@ -137,6 +137,12 @@ pub struct BridgeThread {
 }
 
 impl BridgeThread {
+    /// True once the thread has returned (before the loop ends, only after a panic).
+    #[must_use]
+    pub fn is_finished(&self) -> bool {
+        self.handle.is_finished()
+    }
+
     /// Tell the thread to finish (it also ends by itself once the loop's queue closes) and wait
     /// up to `timeout`. `None` when it did not end in time or panicked.
     pub fn stop_and_join(self, timeout: Duration) -> Option<BridgeReport> {

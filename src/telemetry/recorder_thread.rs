@@ -140,6 +140,12 @@ impl RecorderThread {
         self.events.clone()
     }
 
+    /// True once the thread has returned (before `finish`, only after a panic).
+    #[must_use]
+    pub fn is_finished(&self) -> bool {
+        self.handle.is_finished()
+    }
+
     /// Hand over the loop's own figures (`loop_summary`: ticks, duration, latency, overruns,
     /// drops, stimulation time, faults), let the thread drain its queue, merge, call
     /// `finish`, and wait up to `timeout` for it.

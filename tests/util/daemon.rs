@@ -58,6 +58,20 @@ impl Daemon {
 
     /// Like [`Daemon::start`], with the command wrapped (e.g. `setpriv ...`).
     pub fn start_with(test: &str, extra: &[&str], wrapper: Option<&[&str]>) -> Daemon {
+        Self::start_full(test, extra, wrapper, &[])
+    }
+
+    /// Like [`Daemon::start`], with extra environment variables.
+    pub fn start_env(test: &str, extra: &[&str], env: &[(&str, &str)]) -> Daemon {
+        Self::start_full(test, extra, None, env)
+    }
+
+    fn start_full(
+        test: &str,
+        extra: &[&str],
+        wrapper: Option<&[&str]>,
+        env: &[(&str, &str)],
+    ) -> Daemon {
         let instance = unique_instance(test);
         let dir = tempfile::tempdir().expect("temporary directory");
         let mut args: Vec<String> = Vec::new();
@@ -79,6 +93,7 @@ impl Daemon {
         args.extend(extra.iter().map(|s| (*s).to_string()));
         let child = Command::new(&args[0])
             .args(&args[1..])
+            .envs(env.iter().copied())
             .current_dir(dir.path())
             .stdin(Stdio::null())
             .stdout(std::fs::File::create(dir.path().join("stdout")).expect("stdout file"))
