@@ -347,7 +347,8 @@ fn systemd_gets_ready_then_watchdog_pings_while_the_loop_runs_then_stopping() {
     let dir = tempfile::tempdir().expect("tempdir");
     let sock_path = dir.path().join("notify.sock");
     let sock = UnixDatagram::bind(&sock_path).expect("notify socket");
-    sock.set_read_timeout(Some(Duration::from_millis(100))).expect("timeout");
+    sock.set_read_timeout(Some(Duration::from_millis(100)))
+        .expect("timeout");
     let d = Daemon::start_env(
         "notify",
         &["--duration", "10"],
@@ -384,7 +385,13 @@ fn systemd_gets_ready_then_watchdog_pings_while_the_loop_runs_then_stopping() {
         .iter()
         .position(|m| m.contains("WATCHDOG=1"))
         .unwrap_or_else(|| panic!("no watchdog ping in {messages:?}"));
-    assert!(ready < first_ping, "watchdog fed before READY: {messages:?}");
+    assert!(
+        ready < first_ping,
+        "watchdog fed before READY: {messages:?}"
+    );
     assert!(stopped_at.is_some(), "too few watchdog pings: {messages:?}");
-    assert!(messages.last().is_some_and(|m| m.contains("STOPPING=1")), "{messages:?}");
+    assert!(
+        messages.last().is_some_and(|m| m.contains("STOPPING=1")),
+        "{messages:?}"
+    );
 }

@@ -6,6 +6,7 @@
 
 mod check;
 mod run;
+mod run_report;
 mod signals;
 mod simulate;
 mod stop;

@@ -97,9 +97,6 @@ where
             let errors = setup_rt_thread(thread.priority, thread.cpu, thread.stack_kb);
             let _ = setup_tx.send(errors);
             let mut stats = Box::new(LoopStats::new());
-            // Touch the record type once so its first copy into the queues is not the first
-            // use of anything.
-            let _ = std::hint::black_box(TickRecord::default());
             loop {
                 match shared.gate() {
                     StartGate::Go => break,

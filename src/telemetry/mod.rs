@@ -7,16 +7,15 @@
 //! Nothing here may be called from the rt thread.
 
 pub mod bridge;
+mod command_client;
 pub mod live;
 mod record;
 mod recorder_thread;
 mod sink;
 mod summary;
 
-pub use bridge::{
-    BridgeCreateError, BridgeReport, BridgeSettings, BridgeThread, CommandClient, CommandSendError,
-    spawn_bridge,
-};
+pub use bridge::{BridgeCreateError, BridgeReport, BridgeSettings, BridgeThread, spawn_bridge};
+pub use command_client::{CommandClient, CommandSendError};
 pub use live::StateSample;
 pub use record::{OperatorCmd, TickRecord};
 pub use recorder_thread::{
