@@ -6,13 +6,17 @@
 //! channels of architecture.md §5, and the bridge publishes live state on iceoryx2.
 //! Nothing here may be called from the rt thread.
 
+pub mod bridge;
 pub mod cdr;
+mod command_client;
 pub mod events;
+pub mod live;
 mod mcap_writer;
 pub mod messages;
 pub mod metadata;
 mod record;
 mod recorder;
+mod recorder_thread;
 mod sink;
 mod summary;
 
@@ -22,5 +26,12 @@ pub use messages::{CdrMessage, CycleMsg, SensorRawMsg, StateMsg, StimFrameMsg};
 pub use metadata::SessionInfo;
 pub use record::{OperatorCmd, TickRecord};
 pub use recorder::{McapRecorder, RecorderOpenError, RecorderOptions, ZSTD_LEVEL};
+pub use bridge::{BridgeCreateError, BridgeReport, BridgeSettings, BridgeThread, spawn_bridge};
+pub use command_client::{CommandClient, CommandSendError};
+pub use live::StateSample;
+pub use recorder_thread::{
+    EventChannel, EventSender, RecorderJoinError, RecorderReport, RecorderThread, SessionEvent,
+    merge_summaries, spawn_recorder,
+};
 pub use sink::{NullSink, RecordSink, RecordWriteError, VecSink};
 pub use summary::{LatencySummary, SessionSummary};
