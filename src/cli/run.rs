@@ -32,8 +32,8 @@ use crate::rt::{
 };
 use crate::safety::FaultFlags;
 use crate::telemetry::{
-    BridgeSettings, BridgeThread, EventChannel, EventSender, NullSink, OperatorCmd, RecordSink,
-    spawn_bridge, spawn_recorder,
+    BridgeSettings, BridgeThread, EventChannel, EventSender, McapRecorder, NullSink, OperatorCmd,
+    RecordSink, RecorderOpenError, RecorderOptions, SessionInfo, spawn_bridge, spawn_recorder,
 };
 
 /// How often the main thread looks at signals, the heartbeat and the threads.
@@ -151,24 +151,39 @@ impl Drop for RtGuard {
     }
 }
 
-/// THE place where the session's recorder is constructed.
-///
-/// TODO(recorder-merge): return `telemetry::McapRecorder` here (opened on `path` with the
-/// session's wall-clock origin `origin_unix_ns` and `cfg` for the `fesd.session` metadata)
-/// once the recorder branch has landed; until then sessions are not recorded.
+/// THE place where the session's recorder is constructed: the MCAP recorder on `path` (none
+/// when recording is off), with the session's wall-clock origin and the devices actually driven
+/// for the `fesd.session` metadata. A path that cannot be used is a usage error (nothing has
+/// been stimulated yet); `--record FILE` replaces that file, a `session.record` name never
+/// replaces one (a `-2`, `-3`, ... suffix is added).
 fn open_recorder(
     cfg: &Config,
     path: Option<&Path>,
+    overwrite: bool,
     origin_unix_ns: u64,
+    devices: (&'static str, &'static str),
 ) -> Result<Box<dyn RecordSink + Send>, AppError> {
-    let _ = (cfg, origin_unix_ns);
-    if let Some(p) = path {
-        eprintln!(
-            "fesd: note: this build does not record yet; {} will not be written",
-            p.display()
-        );
-    }
-    Ok(Box::new(NullSink))
+    let Some(path) = path else {
+        return Ok(Box::new(NullSink));
+    };
+    let usage = |e: RecorderOpenError| match e {
+        RecorderOpenError::Write { .. } => {
+            AppError::Runtime(format!("{e}; nothing was stimulated"))
+        }
+        _ => AppError::Usage(format!("{e}; nothing was stimulated")),
+    };
+    let opts = RecorderOptions::from_config(&cfg.telemetry, overwrite).map_err(usage)?;
+    let info = SessionInfo {
+        cfg,
+        start_unix_ns: origin_unix_ns,
+        mode: "run",
+        goniometer_kind: devices.0,
+        stimulator_kind: devices.1,
+        clock: "monotonic",
+    };
+    Ok(Box::new(
+        McapRecorder::create(path, &info, &opts).map_err(usage)?,
+    ))
 }
 
 fn unix_now_ns() -> u64 {
@@ -205,6 +220,7 @@ where
 
     let controller = crate::control::build(cfg).map_err(|e| AppError::Input(e.to_string()))?;
     let pipe = Pipeline::new(cfg, gonio, stim, controller, sample_rate_hz)?;
+    let devices = (pipe.gonio.name(), pipe.stim.name());
     let limits = *pipe.supervisor().limits();
     let params =
         LoopParams::from_config(cfg, duration_s, limits.pw_max_us, limits.pw_slew_us_per_s);
@@ -294,7 +310,7 @@ where
     let origin_mono_ns = clock.now_ns();
     let origin_unix_ns = unix_now_ns();
     shared.set_origin(origin_mono_ns, origin_unix_ns);
-    let sink = match open_recorder(cfg, record, origin_unix_ns) {
+    let sink = match open_recorder(cfg, record, args.record.is_some(), origin_unix_ns, devices) {
         Ok(s) => s,
         Err(e) => {
             drop(guard);

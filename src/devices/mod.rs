@@ -241,6 +241,19 @@ impl FrameLog {
         self.len += 1;
     }
 
+    /// Append every frame of `other` (frames that do not fit are counted as dropped).
+    pub fn append(&mut self, other: &FrameLog) {
+        for f in other.as_slice() {
+            if self.len == FRAMES_PER_TICK {
+                self.dropped += 1;
+            } else {
+                self.frames[self.len] = *f;
+                self.len += 1;
+            }
+        }
+        self.dropped += other.dropped;
+    }
+
     /// Logged frames, oldest first.
     #[must_use]
     pub fn as_slice(&self) -> &[Frame] {
@@ -285,4 +298,38 @@ pub trait Stimulator: Send {
     fn stop(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<(), StimIoError>;
     /// Driver name (`stimulator.kind`).
     fn name(&self) -> &'static str;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_log_append_keeps_order_and_counts_overflow() {
+        let mut a = FrameLog::default();
+        a.push(1, FrameDir::Tx, &[1, 2]);
+        let mut b = FrameLog::default();
+        for i in 0..FRAMES_PER_TICK {
+            b.push(2 + i as u64, FrameDir::Tx, &[9]);
+        }
+        a.append(&b);
+        assert_eq!(a.as_slice().len(), FRAMES_PER_TICK);
+        assert_eq!(a.as_slice()[0].bytes[..2], [1, 2]);
+        assert_eq!(a.as_slice()[1].t_ns, 2);
+        assert_eq!(a.dropped(), 1);
+    }
+
+    #[test]
+    fn sample_buf_drops_the_oldest_when_full() {
+        let mut s = SampleBuf::default();
+        for i in 0..SAMPLES_PER_TICK + 2 {
+            s.push(RawSample {
+                seq: i as u32,
+                ..RawSample::default()
+            });
+        }
+        assert_eq!(s.len(), SAMPLES_PER_TICK);
+        assert_eq!(s.as_slice()[0].seq, 2);
+        assert_eq!(s.dropped(), 2);
+    }
 }

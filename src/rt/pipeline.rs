@@ -214,9 +214,11 @@ impl<G: Goniometer, S: Stimulator> Pipeline<G, S> {
 
     /// Send the device's Stop (the last frame of every exit path) and log it into `rec`.
     pub fn stop_device(&mut self, now_ns: u64, rec: &mut TickRecord) -> bool {
+        // IMPORTANT: append, do not replace: this tick's zero-output frame is already in
+        // `rec.frames` and must stay in `/fesd/stim/tx` before the Stop.
         self.frames.clear();
         let ok = self.stim.stop(now_ns, &mut self.frames).is_ok();
-        rec.frames = self.frames;
+        rec.frames.append(&self.frames);
         ok
     }
 

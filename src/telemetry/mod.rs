@@ -20,15 +20,15 @@ mod recorder_thread;
 mod sink;
 mod summary;
 
+pub use bridge::{BridgeCreateError, BridgeReport, BridgeSettings, BridgeThread, spawn_bridge};
+pub use command_client::{CommandClient, CommandSendError};
 pub use events::{Event, Severity};
+pub use live::StateSample;
 pub use mcap_writer::Compression;
 pub use messages::{CdrMessage, CycleMsg, SensorRawMsg, StateMsg, StimFrameMsg};
 pub use metadata::SessionInfo;
 pub use record::{OperatorCmd, TickRecord};
 pub use recorder::{McapRecorder, RecorderOpenError, RecorderOptions, ZSTD_LEVEL};
-pub use bridge::{BridgeCreateError, BridgeReport, BridgeSettings, BridgeThread, spawn_bridge};
-pub use command_client::{CommandClient, CommandSendError};
-pub use live::StateSample;
 pub use recorder_thread::{
     EventChannel, EventSender, RecorderJoinError, RecorderReport, RecorderThread, SessionEvent,
     merge_summaries, spawn_recorder,

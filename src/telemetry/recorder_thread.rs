@@ -3,9 +3,9 @@
 //! channel's wake-up lock) and hands every record to a [`RecordSink`] (the MCAP recorder).
 //!
 //! It also forwards session events from main and the bridge (signals, operator commands,
-//! set-up warnings) to the sink, reports dropped records as events, and builds the record-
-//! derived half of the [`SessionSummary`] (cycles, largest pulse width). At the end main sends
-//! the loop's own figures; the thread merges them, calls [`RecordSink::finish`] and returns.
+//! set-up warnings) to the sink, which derives the dropped-record events from the records'
+//! counters itself, and builds the record-derived half of the [`SessionSummary`] (cycles,
+//! largest pulse width). At the end main sends the loop's own figures; the thread merges them, calls [`RecordSink::finish`] and returns.
 //!
 //! A write error is an event and a clean stop: the thread asks the loop to latch
 //! [`FaultFlags::RECORDER`] (output zero, Stop, exit 1), writes nothing more, and keeps
@@ -25,9 +25,6 @@ use crate::safety::FaultFlags;
 /// How long the recorder sleeps when its queue is empty. The queue holds
 /// `telemetry.queue_len` records (8192 by default: 4 s at 2000 Hz), far more than one nap.
 pub const RECORDER_POLL: Duration = Duration::from_millis(5);
-
-/// Shortest interval between two "dropped records" events [ns of session time].
-const DROP_EVENT_INTERVAL_NS: u64 = 1_000_000_000;
 
 /// A session-level event for the recording (`/fesd/event`).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -198,8 +195,6 @@ pub fn spawn_recorder(
             let mut observed = SessionSummary::new(period_s);
             let mut error: Option<RecordWriteError> = None;
             let mut written = 0u64;
-            let mut last_drops = 0u32;
-            let mut last_drop_event_ns: Option<u64> = None;
             let mut last_t_ns = 0u64;
             let mut finish: Option<Box<SessionSummary>> = None;
             loop {
@@ -219,25 +214,6 @@ pub fn spawn_recorder(
                                         error = Some(e);
                                     }
                                 }
-                            }
-                            if r.queue_drops > last_drops {
-                                let due = last_drop_event_ns.is_none_or(|t| {
-                                    r.t_ns.saturating_sub(t) >= DROP_EVENT_INTERVAL_NS
-                                });
-                                if due && error.is_none() {
-                                    let msg = format!(
-                                        "{} records dropped so far: the recorder queue was full",
-                                        r.queue_drops
-                                    );
-                                    if let Err(e) =
-                                        sink.session_event(r.t_ns, "dropped_records", &msg)
-                                    {
-                                        shared.latch_fault(FaultFlags::RECORDER);
-                                        error = Some(e);
-                                    }
-                                    last_drop_event_ns = Some(r.t_ns);
-                                }
-                                last_drops = r.queue_drops;
                             }
                         }
                         Err(TryRecvError::Empty) => break,
