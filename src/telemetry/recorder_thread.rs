@@ -5,7 +5,8 @@
 //! It also forwards session events from main and the bridge (signals, operator commands,
 //! set-up warnings) to the sink, which derives the dropped-record events from the records'
 //! counters itself, and builds the record-derived half of the [`SessionSummary`] (cycles,
-//! largest pulse width). At the end main sends the loop's own figures; the thread merges them, calls [`RecordSink::finish`] and returns.
+//! largest pulse width). At the end main sends the loop's own figures; the thread merges them,
+//! calls [`RecordSink::finish`] and returns.
 //!
 //! A write error is an event and a clean stop: the thread asks the loop to latch
 //! [`FaultFlags::RECORDER`] (output zero, Stop, exit 1), writes nothing more, and keeps
