@@ -3,10 +3,8 @@
 //! demo session, and what happens without real-time privileges. Every daemon uses its own
 //! `telemetry.instance`, and every wait is bounded.
 //!
-//! After the recorder merge (TODO(recorder-merge), see `open_recorder` in src/cli/run.rs), two
-//! tests belong here: SIGKILL a recording daemon mid-session and check that the MCAP file
-//! replays up to its last complete chunk (Python `mcap` reader), and check that the demo
-//! session's recording decodes; the Python monitor test comes with scripts/monitor.py.
+//! The recording of `fesd run` (demo decodes, SIGKILL leaves a replayable file) is tested in
+//! rt_recording.rs.
 
 #[path = "util/daemon.rs"]
 mod daemon;
