@@ -128,9 +128,7 @@ fn a_sigkilled_daemon_leaves_a_recording_that_replays_to_its_last_chunk() {
         "the stimulation is in the file"
     );
     if let Some(report) = python_check(&path, &["--partial"]) {
-        let n = report["messages"]["/fesd/state"]
-            .as_u64()
-            .unwrap_or(0);
+        let n = report["messages"]["/fesd/state"].as_u64().unwrap_or(0);
         assert_eq!(
             n,
             states.len() as u64,
