@@ -135,8 +135,9 @@ fn emergency_stop_zeroes_output_within_one_tick_and_exits_4() {
 
 #[test]
 fn a_second_sigint_is_an_emergency_stop() {
-    // A slow ramp (100 µs/s: 1.5 s from 150 µs) so the second signal lands during it; the
-    // leg starts hanging so the slow ramp-up never leaves the angle window.
+    // The slowest ramp config accepts (a stop from safety.pw_max_us = 300 µs within 1 s:
+    // 300 µs/s, so 0.5 s from 150 µs) so that the second signal lands during it; the leg starts
+    // hanging so the slow ramp-up never leaves the angle window.
     let d = Daemon::start(
         "sigint2",
         &[
@@ -151,7 +152,7 @@ fn a_second_sigint_is_an_emergency_stop() {
             "--set",
             "controller.pw_us=150",
             "--set",
-            "safety.pw_slew_us_per_s=100",
+            "safety.pw_slew_us_per_s=300",
             "--set",
             "safety.max_burst_s=10",
         ],
