@@ -11,6 +11,7 @@
 //! * [`devices`] — goniometer and stimulator interfaces and the simulated leg behind them;
 //! * [`rt`] — the per-tick step shared by `run`, `simulate` and replay, and the hard loop;
 //! * [`telemetry`] — the per-tick record, the MCAP recorder and the live iceoryx2 bridge;
+//! * [`monitor`] — the operator's live view of a running session (`fesd monitor`);
 //! * [`cli`] — the command line; the only place that prints or chooses an exit code.
 //!
 //! Angle convention everywhere: knee flexion angle in degrees, 0 = full extension, about 90 =
@@ -22,6 +23,7 @@ pub mod control;
 pub mod devices;
 pub mod fuzzy;
 pub mod model;
+pub mod monitor;
 pub mod rt;
 pub mod safety;
 pub mod telemetry;

@@ -5,6 +5,7 @@
 //! 2 usage or configuration error; 3 stopped by the operator; 4 emergency stop.
 
 mod check;
+mod monitor;
 mod run;
 mod run_report;
 mod signals;
@@ -51,6 +52,8 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Stop a running session through its live interface (iceoryx2).
     Stop(StopArgs),
+    /// Live view of a running session; space sends STOP, E an emergency stop.
+    Monitor(MonitorArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -99,6 +102,29 @@ pub struct StopArgs {
     /// Seconds --wait waits at most.
     #[arg(long = "wait-s", value_name = "S", default_value_t = 30.0)]
     pub wait_s: f64,
+}
+
+/// Arguments of `monitor`.
+#[derive(Debug, Args, Clone)]
+pub struct MonitorArgs {
+    /// Instance of the session (telemetry.instance; NAME of fesd@NAME).
+    #[arg(long, value_name = "NAME", default_value = "default")]
+    pub service: String,
+    /// Text mode: one line per interval with the key figures, no keys (for SSH and logs).
+    #[arg(long)]
+    pub plain: bool,
+    /// Seconds between the text mode's lines.
+    #[arg(long, value_name = "S", default_value_t = 1.0, requires = "plain")]
+    pub interval: f64,
+    /// Text mode: stop after N lines.
+    #[arg(long, value_name = "N", requires = "plain")]
+    pub count: Option<u64>,
+    /// Text mode: stop after S seconds.
+    #[arg(long, value_name = "S", requires = "plain")]
+    pub duration: Option<f64>,
+    /// Seconds of knee angle the scrolling plot shows.
+    #[arg(long, value_name = "S", default_value_t = crate::monitor::view::DEFAULT_WINDOW_S)]
+    pub window: f64,
 }
 
 /// Arguments of `simulate`.
@@ -192,6 +218,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::Run(args)) => run::run(&args),
         Some(Command::Stop(args)) => stop::run(&args),
+        Some(Command::Monitor(args)) => monitor::run(&args),
         None => run::run(&cli.run),
     }
 }

@@ -1,0 +1,82 @@
+//! `fesd monitor [--service NAME] [--plain ...]`: the operator's live view of the session
+//! running as NAME (its `telemetry.instance`). The terminal view needs a terminal on stdout;
+//! `--plain` prints one text line per interval instead (SSH sessions, logs, tests).
+//!
+//! Exit codes: 0 the operator quit (the session is never stopped by quitting); 1 the monitor
+//! failed (iceoryx2 or the terminal); 2 usage, or no terminal without `--plain`.
+
+use std::io::IsTerminal;
+use std::time::Duration;
+
+use super::{AppError, MonitorArgs, Outcome};
+use crate::monitor::app::QuitOnSignals;
+use crate::monitor::{MonitorError, PlainOptions, run_plain, run_tui};
+
+/// `--service` takes the instance name; the service prefix and suffix are accepted too, as
+/// users copy them from the monitor's own "waiting for fesd/NAME/state".
+fn instance_of(service: &str) -> &str {
+    let s = service.strip_prefix("fesd/").unwrap_or(service);
+    let s = ["/state", "/command", "/events"]
+        .iter()
+        .find_map(|suffix| s.strip_suffix(suffix))
+        .unwrap_or(s);
+    s.trim_end_matches('/')
+}
+
+fn seconds(v: f64, flag: &str) -> Result<Duration, AppError> {
+    match Duration::try_from_secs_f64(v) {
+        Ok(d) if !d.is_zero() => Ok(d),
+        _ => Err(AppError::Usage(format!(
+            "{flag} {v}: give a number of seconds > 0"
+        ))),
+    }
+}
+
+fn runtime(e: MonitorError) -> AppError {
+    AppError::Runtime(e.to_string())
+}
+
+pub(super) fn run(args: &MonitorArgs) -> Result<Outcome, AppError> {
+    let instance = instance_of(&args.service);
+    if instance.is_empty() {
+        return Err(AppError::Usage(
+            "--service needs an instance name, e.g. --service default".to_string(),
+        ));
+    }
+    let window_s = seconds(args.window, "--window")?.as_secs_f64();
+    if args.plain {
+        let opts = PlainOptions {
+            instance: instance.to_string(),
+            interval: seconds(args.interval, "--interval")?,
+            count: args.count,
+            duration: args
+                .duration
+                .map(|d| seconds(d, "--duration"))
+                .transpose()?,
+        };
+        let signals = QuitOnSignals::install().map_err(runtime)?;
+        let mut out = std::io::stdout().lock();
+        run_plain(&opts, &mut out, signals.flag()).map_err(runtime)?;
+        return Ok(Outcome::Completed);
+    }
+    if !std::io::stdout().is_terminal() {
+        return Err(AppError::Usage(
+            "fesd monitor needs a terminal, and stdout is not one; use fesd monitor --plain for one text line per interval".to_string(),
+        ));
+    }
+    run_tui(instance, window_s).map_err(runtime)?;
+    Ok(Outcome::Completed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::instance_of;
+
+    #[test]
+    fn service_names_reduce_to_the_instance() {
+        assert_eq!(instance_of("default"), "default");
+        assert_eq!(instance_of("fesd/lab2"), "lab2");
+        assert_eq!(instance_of("fesd/lab2/state"), "lab2");
+        assert_eq!(instance_of("fesd/lab2/command"), "lab2");
+    }
+}
