@@ -14,6 +14,7 @@ Usage:
   fesd_live.py state [--service NAME] [--count N] [--timeout S] [--json]
   fesd_live.py stop  [--service NAME] [--emergency] [--timeout S]
   fesd_live.py layout            # sizes and offsets as JSON (for the layout test)
+  fesd_live.py names             # fault, state and phase names as JSON (for the names test)
 
 Needs the `iceoryx2` package from PyPI (scripts/requirements-test.txt pins it).
 Angles: knee flexion in degrees, 0 = full extension, about 90 = hanging, positive = flexion.
@@ -47,6 +48,38 @@ EVENT_SESSION_END = 8
 
 SUPERVISOR_STATES = ["running", "ramping-down", "stopped", "faulted", "emergency-stopped"]
 CONTROLLER_PHASES = ["idle", "flexion", "extension", "tracking", "pattern", "done"]
+
+# Latched fault bits (FaultFlags in src/safety/supervisor.rs), named as fesd::fault_message
+# names them; tests/monitor_python.rs checks this table against Rust.
+FAULT_NAMES = {
+    1 << 0: "sensor stale (no valid sample within safety.sensor_timeout_ms)",
+    1 << 1: "sensor fault (rail, implausible angle or spikes)",
+    1 << 2: "knee outside [safety.angle_min_deg, safety.angle_max_deg] while stimulating",
+    1 << 3: "continuous stimulation longer than safety.max_burst_s",
+    1 << 4: "stimulator error or not answering",
+    1 << 5: "loop overrun streak (rt.overrun_fault_streak)",
+    1 << 6: "rt heartbeat stalled",
+    1 << 7: "recording could not be written",
+    1 << 8: "safety.deadman_ticks consecutive failed ticks",
+    1 << 9: "emergency stop",
+}
+
+
+def fault_names(flags: int) -> list:
+    """Each latched fault of `flags` in words, in bit order (unknown bits by number)."""
+    return [
+        FAULT_NAMES.get(1 << bit, f"unknown fault bit {bit}")
+        for bit in range(32)
+        if flags & (1 << bit)
+    ]
+
+
+def supervisor_state_name(v: int) -> str:
+    return SUPERVISOR_STATES[v] if v < len(SUPERVISOR_STATES) else f"unknown state {v}"
+
+
+def controller_phase_name(v: int) -> str:
+    return CONTROLLER_PHASES[v] if v < len(CONTROLLER_PHASES) else f"unknown phase {v}"
 
 
 class StateSample(ctypes.Structure):
@@ -185,6 +218,14 @@ def send_command(instance: str, code: int, timeout_s: float) -> CommandReply:
     raise SystemExit(f"fesd_live: fesd/{instance}/command did not answer within {timeout_s} s")
 
 
+def copy_sample(sample) -> "StateSample":
+    """A copy of a received iceoryx2 sample's payload; the sample is released at once (a
+    subscriber may only hold a few, and the shared memory is reused after release)."""
+    s = StateSample.from_buffer_copy(sample.payload().contents)
+    sample.delete()
+    return s
+
+
 def layout() -> dict:
     out = {}
     for cls in (StateSample, CommandRequest, CommandReply):
@@ -209,10 +250,22 @@ def main() -> int:
     sp.add_argument("--emergency", action="store_true")
     sp.add_argument("--timeout", type=float, default=2.0)
     sub.add_parser("layout", help="struct sizes and offsets as JSON")
+    sub.add_parser("names", help="fault, supervisor-state and phase names as JSON")
     a = ap.parse_args()
 
     if a.cmd == "layout":
         print(json.dumps(layout()))
+        return 0
+    if a.cmd == "names":
+        print(
+            json.dumps(
+                {
+                    "faults": {str(bit.bit_length() - 1): n for bit, n in FAULT_NAMES.items()},
+                    "supervisor_states": SUPERVISOR_STATES,
+                    "controller_phases": CONTROLLER_PHASES,
+                }
+            )
+        )
         return 0
     if a.cmd == "stop":
         code = COMMAND_EMERGENCY_STOP if a.emergency else COMMAND_STOP
