@@ -17,6 +17,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use crate::config::{Config, ConfigError};
+pub use monitor::MonitorArgs;
 
 /// Exit code: session completed.
 pub const EXIT_OK: i32 = 0;
@@ -102,29 +103,6 @@ pub struct StopArgs {
     /// Seconds --wait waits at most.
     #[arg(long = "wait-s", value_name = "S", default_value_t = 30.0)]
     pub wait_s: f64,
-}
-
-/// Arguments of `monitor`.
-#[derive(Debug, Args, Clone)]
-pub struct MonitorArgs {
-    /// Instance of the session (telemetry.instance; NAME of fesd@NAME).
-    #[arg(long, value_name = "NAME", default_value = "default")]
-    pub service: String,
-    /// Text mode: one line per interval with the key figures, no keys (for SSH and logs).
-    #[arg(long)]
-    pub plain: bool,
-    /// Seconds between the text mode's lines.
-    #[arg(long, value_name = "S", default_value_t = 1.0, requires = "plain")]
-    pub interval: f64,
-    /// Text mode: stop after N lines.
-    #[arg(long, value_name = "N", requires = "plain")]
-    pub count: Option<u64>,
-    /// Text mode: stop after S seconds.
-    #[arg(long, value_name = "S", requires = "plain")]
-    pub duration: Option<f64>,
-    /// Seconds of knee angle the scrolling plot shows.
-    #[arg(long, value_name = "S", default_value_t = crate::monitor::view::DEFAULT_WINDOW_S)]
-    pub window: f64,
 }
 
 /// Arguments of `simulate`.

@@ -8,9 +8,34 @@
 use std::io::IsTerminal;
 use std::time::Duration;
 
-use super::{AppError, MonitorArgs, Outcome};
+use clap::Args;
+
+use super::{AppError, Outcome};
 use crate::monitor::app::QuitOnSignals;
 use crate::monitor::{MonitorError, PlainOptions, run_plain, run_tui};
+
+/// Arguments of `monitor`.
+#[derive(Debug, Args, Clone)]
+pub struct MonitorArgs {
+    /// Instance of the session (telemetry.instance; NAME of fesd@NAME).
+    #[arg(long, value_name = "NAME", default_value = "default")]
+    pub service: String,
+    /// Text mode: one line per interval with the key figures, no keys (for SSH and logs).
+    #[arg(long)]
+    pub plain: bool,
+    /// Seconds between the text mode's lines.
+    #[arg(long, value_name = "S", default_value_t = 1.0, requires = "plain")]
+    pub interval: f64,
+    /// Text mode: stop after N lines.
+    #[arg(long, value_name = "N", requires = "plain")]
+    pub count: Option<u64>,
+    /// Text mode: stop after S seconds.
+    #[arg(long, value_name = "S", requires = "plain")]
+    pub duration: Option<f64>,
+    /// Seconds of knee angle the scrolling plot shows.
+    #[arg(long, value_name = "S", default_value_t = crate::monitor::view::DEFAULT_WINDOW_S)]
+    pub window: f64,
+}
 
 /// `--service` takes the instance name; the service prefix and suffix are accepted too, as
 /// users copy them from the monitor's own "waiting for fesd/NAME/state".

@@ -231,7 +231,7 @@ impl StateSource {
         });
         if session_runs {
             format!(
-                "a session runs as fesd/{} but publishes no live state (telemetry.live = false); STOP still works",
+                "a session runs as fesd/{} but publishes no live state, telemetry.live = false; STOP still works",
                 self.instance
             )
         } else {
