@@ -6,6 +6,7 @@
 
 mod check;
 mod fis;
+mod monitor;
 mod run;
 mod run_report;
 mod signals;
@@ -17,6 +18,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use crate::config::{Config, ConfigError};
+pub use monitor::MonitorArgs;
 
 /// Exit code: session completed.
 pub const EXIT_OK: i32 = 0;
@@ -54,6 +56,8 @@ pub enum Command {
     Fis(fis::FisArgs),
     /// Stop a running session through its live interface (iceoryx2).
     Stop(StopArgs),
+    /// Live view of a running session; space sends STOP, E an emergency stop.
+    Monitor(MonitorArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -196,6 +200,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Fis(args)) => fis::run(&args),
         Some(Command::Run(args)) => run::run(&args),
         Some(Command::Stop(args)) => stop::run(&args),
+        Some(Command::Monitor(args)) => monitor::run(&args),
         None => run::run(&cli.run),
     }
 }
