@@ -157,12 +157,12 @@ fn the_python_names_are_fesds() {
     let v: serde_json::Value = serde_json::from_str(&out).expect("names json");
     let faults = v["faults"].as_object().expect("faults");
     for bit in 0..u32::BITS {
-        let rust = fesd::fault_message(1 << bit);
+        let rust = fesd::safety::FaultFlags::ALL
+            .iter()
+            .find(|(b, _, _)| *b == 1 << bit)
+            .map(|(_, _, words)| *words);
         let py_name = faults.get(&bit.to_string()).and_then(|n| n.as_str());
-        match rust.strip_prefix("fault: ") {
-            Some(name) => assert_eq!(py_name, Some(name), "fault bit {bit}"),
-            None => assert_eq!(py_name, None, "fault bit {bit} is not one of fesd's"),
-        }
+        assert_eq!(py_name, rust, "fault bit {bit}");
     }
     let states: Vec<String> = v["supervisor_states"]
         .as_array()

@@ -608,21 +608,22 @@ pub fn controller_phase_name(v: u8) -> &'static str {
     }
 }
 
-/// Each latched fault of `flags` in words, one entry per bit, in bit order; the names are
-/// [`crate::fault_message`]'s, bits it does not know are named by number.
+/// Each latched fault of `flags` in words, one entry per bit, in bit order; the words are
+/// [`crate::safety::FaultFlags::ALL`]'s (the same as [`crate::fault_message`]), bits it does
+/// not know are named by number.
 #[must_use]
 pub fn fault_names(flags: u32) -> Vec<String> {
-    const NO_FAULT: &str = "no fault";
     (0..u32::BITS)
         .map(|bit| 1u32 << bit)
         .filter(|mask| flags & mask != 0)
         .map(|mask| {
-            let msg = crate::fault_message(mask);
-            match msg.strip_prefix("fault: ") {
-                Some(name) => name.to_string(),
-                None if msg == NO_FAULT => format!("unknown fault bit {}", mask.trailing_zeros()),
-                None => msg,
-            }
+            crate::safety::FaultFlags::ALL
+                .iter()
+                .find(|(bit, _, _)| *bit == mask)
+                .map_or_else(
+                    || format!("unknown fault bit {}", mask.trailing_zeros()),
+                    |(_, _, words)| (*words).to_string(),
+                )
         })
         .collect()
 }
