@@ -250,3 +250,23 @@ fn emergency_stop_is_recorded() {
     assert!(has(&k, "safety.emergency_stop"), "{k:?}");
     assert!(has(&k, "fault.emergency_stop"), "{k:?}");
 }
+
+#[test]
+fn a_stuck_sensor_is_recorded_as_a_fault() {
+    // The goniometer freezes after 1 s: its repeated samples are stale, so stimulation stops
+    // within safety.deadman_ticks / sensor_timeout_ms and the session ends on the fault.
+    let (k, code) = simulate_events(
+        &[
+            "controller.kind=constant",
+            "controller.pw_us=150",
+            "leg.sensor.stuck_after_s=1.0",
+        ],
+        5.0,
+    );
+    assert!(
+        has(&k, "fault.sensor_stale") || has(&k, "fault.deadman"),
+        "{k:?}"
+    );
+    assert!(has(&k, "safety.sensor_inhibit"), "{k:?}");
+    assert_eq!(code, Some(1));
+}

@@ -120,14 +120,23 @@ impl Goniometer for SimGoniometer {
         if r.lost {
             return Ok(0);
         }
-        self.seq = self.seq.wrapping_add(1);
+        // A frozen sensor repeats its last sample, device counter and time included, which
+        // every adapter rejects as stale (devices.md §4.2): the supervisor then sees no valid
+        // sample and stops stimulation when safety.sensor_timeout_ms runs out.
+        if !r.stuck {
+            self.seq = self.seq.wrapping_add(1);
+        }
         out.push(RawSample {
             t_host_ns: now_ns,
             raw: f64::from(r.counts),
             volts: r.volts,
             seq: self.seq,
             t_dev_us: 0,
-            status: SampleStatus::Ok,
+            status: if r.stuck {
+                SampleStatus::Stale
+            } else {
+                SampleStatus::Ok
+            },
         });
         Ok(1)
     }

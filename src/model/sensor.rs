@@ -23,6 +23,9 @@ pub struct SensorReading {
     pub volts: f64,
     /// The sample was lost (dropout): the adapter delivers nothing this time.
     pub lost: bool,
+    /// The sensor is frozen (`leg.sensor.stuck_after_s`): this is a repeat of an earlier
+    /// reading, which an adapter recognises by its unchanged device time (a stale sample).
+    pub stuck: bool,
 }
 
 /// Simulated K800-style amplifier and ADC.
@@ -70,10 +73,11 @@ impl SimSensor {
                 counts: 0,
                 volts: f64::NAN,
                 lost: true,
+                stuck: false,
             };
         }
         if let Some(r) = self.stuck {
-            return r;
+            return SensorReading { stuck: true, ..r };
         }
         let noise: f64 = if self.noise_deg > 0.0 {
             StandardNormal.sample(&mut self.rng)
@@ -91,6 +95,7 @@ impl SimSensor {
             counts,
             volts: f64::from(counts) * self.vref_v / self.full_scale,
             lost: false,
+            stuck: false,
         };
         if let Some(t_stuck) = self.stuck_after_s
             && t_s >= t_stuck
@@ -185,7 +190,16 @@ mod tests {
         let mut s = sensor("noise_deg = 0.0\n[leg.sensor]\nstuck_after_s = 1.0\n");
         assert_eq!(s.read(30.0, 0.5, false).counts, 1500);
         let frozen = s.read(31.0, 1.0, false);
-        assert_eq!(s.read(80.0, 2.0, false), frozen);
+        assert!(
+            !frozen.stuck,
+            "the reading at the freeze is still a fresh one"
+        );
+        let later = s.read(80.0, 2.0, false);
+        assert_eq!((later.counts, later.volts), (frozen.counts, frozen.volts));
+        assert!(
+            later.stuck,
+            "repeats are marked, so the adapter reports them stale"
+        );
         let mut s = sensor("[leg.sensor]\ndropout_prob = 0.25\n");
         let lost = (0..4000).filter(|_| s.read(30.0, 0.0, false).lost).count();
         assert!((900..1100).contains(&lost), "{lost}");
