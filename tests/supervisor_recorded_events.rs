@@ -253,8 +253,9 @@ fn emergency_stop_is_recorded() {
 
 #[test]
 fn a_stuck_sensor_is_recorded_as_a_fault() {
-    // The goniometer freezes after 1 s: its repeated samples are stale, so stimulation stops
-    // within safety.deadman_ticks / sensor_timeout_ms and the session ends on the fault.
+    // The goniometer freezes after 1 s: its repeated samples are stale (rejected), so the
+    // deadman (3 ticks without a valid sample) latches before the 50 ms staleness timeout and
+    // the session ends on the fault.
     let (k, code) = simulate_events(
         &[
             "controller.kind=constant",
@@ -267,6 +268,6 @@ fn a_stuck_sensor_is_recorded_as_a_fault() {
         has(&k, "fault.sensor_stale") || has(&k, "fault.deadman"),
         "{k:?}"
     );
-    assert!(has(&k, "safety.sensor_inhibit"), "{k:?}");
+    assert!(has(&k, "counter.samples_stale"), "the stale samples are counted: {k:?}");
     assert_eq!(code, Some(1));
 }
