@@ -268,6 +268,9 @@ fn a_stuck_sensor_is_recorded_as_a_fault() {
         has(&k, "fault.sensor_stale") || has(&k, "fault.deadman"),
         "{k:?}"
     );
-    assert!(has(&k, "counter.samples_stale"), "the stale samples are counted: {k:?}");
+    assert!(
+        has(&k, "counter.samples_stale"),
+        "the stale samples are counted: {k:?}"
+    );
     assert_eq!(code, Some(1));
 }

@@ -192,6 +192,17 @@ pub fn load_config(args: &ConfigArgs, extra: &[String]) -> Result<Config, AppErr
     Ok(Config::load(path, &overrides)?)
 }
 
+/// The iceoryx2 instance named by a `--service` argument: `NAME`, `fesd/NAME` or one of its
+/// service names (`fesd/NAME/state`, `/command`, `/events`) all mean instance `NAME`.
+fn instance_of(service: &str) -> &str {
+    let s = service.strip_prefix("fesd/").unwrap_or(service);
+    let s = ["/state", "/command", "/events"]
+        .iter()
+        .find_map(|suffix| s.strip_suffix(suffix))
+        .unwrap_or(s);
+    s.trim_end_matches('/')
+}
+
 /// Run the parsed command line.
 pub fn run(cli: Cli) -> Result<Outcome, AppError> {
     match cli.command {
@@ -202,5 +213,19 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Stop(args)) => stop::run(&args),
         Some(Command::Monitor(args)) => monitor::run(&args),
         None => run::run(&cli.run),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::instance_of;
+
+    #[test]
+    fn service_names_reduce_to_the_instance() {
+        assert_eq!(instance_of("default"), "default");
+        assert_eq!(instance_of("fesd/lab2"), "lab2");
+        assert_eq!(instance_of("fesd/lab2/state"), "lab2");
+        assert_eq!(instance_of("fesd/lab2/command"), "lab2");
+        assert_eq!(instance_of("fesd/lab2/events"), "lab2");
     }
 }

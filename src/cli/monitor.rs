@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use clap::Args;
 
-use super::{AppError, Outcome};
+use super::{AppError, Outcome, instance_of};
 use crate::monitor::app::QuitOnSignals;
 use crate::monitor::{MonitorError, PlainOptions, run_plain, run_tui};
 
@@ -39,15 +39,6 @@ pub struct MonitorArgs {
 
 /// `--service` takes the instance name; the service prefix and suffix are accepted too, as
 /// users copy them from the monitor's own "waiting for fesd/NAME/state".
-fn instance_of(service: &str) -> &str {
-    let s = service.strip_prefix("fesd/").unwrap_or(service);
-    let s = ["/state", "/command", "/events"]
-        .iter()
-        .find_map(|suffix| s.strip_suffix(suffix))
-        .unwrap_or(s);
-    s.trim_end_matches('/')
-}
-
 fn seconds(v: f64, flag: &str) -> Result<Duration, AppError> {
     match Duration::try_from_secs_f64(v) {
         Ok(d) if !d.is_zero() => Ok(d),
@@ -91,17 +82,4 @@ pub(super) fn run(args: &MonitorArgs) -> Result<Outcome, AppError> {
     }
     run_tui(instance, window_s).map_err(runtime)?;
     Ok(Outcome::Completed)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::instance_of;
-
-    #[test]
-    fn service_names_reduce_to_the_instance() {
-        assert_eq!(instance_of("default"), "default");
-        assert_eq!(instance_of("fesd/lab2"), "lab2");
-        assert_eq!(instance_of("fesd/lab2/state"), "lab2");
-        assert_eq!(instance_of("fesd/lab2/command"), "lab2");
-    }
 }

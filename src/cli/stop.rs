@@ -7,7 +7,7 @@
 
 use std::time::Duration;
 
-use super::{AppError, Outcome, StopArgs};
+use super::{AppError, Outcome, StopArgs, instance_of};
 use crate::telemetry::CommandClient;
 use crate::telemetry::live::{
     COMMAND_EMERGENCY_STOP, COMMAND_STOP, REPLY_ACCEPTED, REPLY_SESSION_ENDED,
@@ -15,12 +15,6 @@ use crate::telemetry::live::{
 
 /// `--service` takes the instance name (`default`, or NAME of `fesd@NAME`); the service
 /// prefix and suffix are accepted too, as users copy them from logs.
-fn instance_of(service: &str) -> &str {
-    let s = service.strip_prefix("fesd/").unwrap_or(service);
-    let s = s.strip_suffix("/command").unwrap_or(s);
-    s.trim_end_matches('/')
-}
-
 fn seconds(v: f64, flag: &str) -> Result<Duration, AppError> {
     Duration::try_from_secs_f64(v)
         .map_err(|_| AppError::Usage(format!("{flag} {v}: give a number of seconds >= 0")))
@@ -66,16 +60,4 @@ pub(super) fn run(args: &StopArgs) -> Result<Outcome, AppError> {
         println!("fesd/{instance}: session ended");
     }
     Ok(Outcome::Completed)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::instance_of;
-
-    #[test]
-    fn service_names_reduce_to_the_instance() {
-        assert_eq!(instance_of("default"), "default");
-        assert_eq!(instance_of("fesd/lab2"), "lab2");
-        assert_eq!(instance_of("fesd/lab2/command"), "lab2");
-    }
 }
