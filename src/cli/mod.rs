@@ -203,6 +203,14 @@ fn instance_of(service: &str) -> &str {
     s.trim_end_matches('/')
 }
 
+/// Wall-clock now [ns since the Unix epoch] (0 before 1970, saturating far in the future): the
+/// origin a session pairs with its monotonic time.
+fn unix_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
 /// Run the parsed command line.
 pub fn run(cli: Cli) -> Result<Outcome, AppError> {
     match cli.command {

@@ -15,13 +15,13 @@
 
 use std::path::Path;
 use std::sync::Arc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use crossbeam_channel::bounded;
 
 use super::run_report::{describe_rt, end_reason, loop_figures, write_summary_json};
 use super::signals::TerminationSignals;
-use super::{AppError, Outcome, RunArgs, load_config};
+use super::{AppError, Outcome, RunArgs, load_config, unix_now_ns};
 use crate::config::{Config, GoniometerKind, StimulatorKind};
 use crate::devices::{Goniometer, Stimulator, sim};
 use crate::fault_message;
@@ -184,12 +184,6 @@ fn open_recorder(
     Ok(Box::new(
         McapRecorder::create(path, &info, &opts).map_err(usage)?,
     ))
-}
-
-fn unix_now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
 fn join_errors(errors: &[RtSetupError]) -> String {

@@ -7,9 +7,8 @@
 //! problem: nothing ran), 1 when writing fails (disk full, file too large) or a fault latched.
 
 use std::path::Path;
-use std::time::{SystemTime, UNIX_EPOCH};
 
-use super::{AppError, Outcome, SimulateArgs, load_config};
+use super::{AppError, Outcome, SimulateArgs, load_config, unix_now_ns};
 use crate::config::Config;
 use crate::fault_message;
 use crate::rt::{SimulateError, SimulateOutcome, simulate};
@@ -21,9 +20,7 @@ use crate::telemetry::{
 pub(super) fn run(args: &SimulateArgs) -> Result<Outcome, AppError> {
     let cfg = load_config(&args.cfg, &[])?;
     let duration_s = args.duration.unwrap_or(cfg.session.duration_s);
-    let start_unix_ns = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+    let start_unix_ns = unix_now_ns();
     let target = match &args.out {
         Some(p) => Some((p.clone(), true)),
         None => cfg

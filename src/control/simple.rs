@@ -5,11 +5,12 @@
 //! `/fesd/cycle` shows its flexion and extension peaks; their `error_deg` is NaN (no target).
 
 use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::rand_core::SeedableRng;
 
 use super::cycle::{CycleDetector, CycleEvent, DetectorConfig};
 use super::{ControlInput, Controller, ControllerPhase, CycleRecord, KneeState, PwRequest};
 use crate::config::{StimPatternKind, StimTestConfig};
+use crate::model::rng::uniform01;
 
 /// Cycle bookkeeping for controllers without a target.
 #[derive(Debug, Clone)]
@@ -243,9 +244,7 @@ impl StimTestPattern {
             }
             StimPatternKind::Random => {
                 let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-                let mut uniform = |lo: f64, hi: f64| {
-                    lo + (hi - lo) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-                };
+                let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * uniform01(&mut rng);
                 for _ in 0..cfg.bursts.max(1) {
                     let level = uniform(cfg.pw_min_us, cfg.pw_max_us);
                     let hold = uniform(cfg.hold_range_s[0], cfg.hold_range_s[1]);
