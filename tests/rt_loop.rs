@@ -94,8 +94,15 @@ fn the_loop_allocates_nothing_over_10000_ticks_on_the_virtual_clock() {
 #[test]
 fn the_loop_allocates_nothing_on_the_monotonic_clock_either() {
     // The real sleep path (clock_nanosleep, clock_gettime) at the top rate: 2000 ticks, 1 s.
-    // A loaded test machine is not real-time: a long overrun streak must not end the session.
-    let cfg = config(&["loop.rate_hz=2000", "rt.overrun_fault_streak=1000"]);
+    // A loaded test machine is not real-time: a stall of tens of milliseconds is ordinary
+    // there, so the overrun streak, the sensor timeout and the deadman are opened to their
+    // widest; this test is about allocation on the real clock path, not about timing.
+    let cfg = config(&[
+        "loop.rate_hz=2000",
+        "rt.overrun_fault_streak=1000",
+        "safety.sensor_timeout_ms=500",
+        "safety.deadman_ticks=100",
+    ]);
     let mut pipe = sim_pipeline(&cfg);
     let shared = RtShared::new();
     let (live_tx, live_rx) = bounded::<TickRecord>(4_096);
@@ -117,7 +124,7 @@ fn the_loop_allocates_nothing_on_the_monotonic_clock_either() {
         end.fault_flags
     );
     assert!(
-        stats.ticks >= 1_000,
+        stats.ticks >= 500,
         "only {} ticks in 1 s at 2000 Hz",
         stats.ticks
     );

@@ -189,7 +189,8 @@ impl KneeSensor {
             let dt_s = self.sample_dt_s(s);
             if let Some(_prev_t) = self.last_valid_t_ns
                 && !self.needs_reinit
-                && ((angle - self.last_raw_deg) / dt_s).abs() > self.max_rate_dps
+                && ((angle - self.last_raw_deg) / self.elapsed_since_valid_s(s)).abs()
+                    > self.max_rate_dps
             {
                 s.status = SampleStatus::Implausible;
                 self.spike_run += 1;
@@ -240,6 +241,29 @@ impl KneeSensor {
 
     /// Interval to the previous valid sample [s]: device time when the adapter has it, else
     /// host time, bounded to 0.25…4 nominal periods so one late read cannot blow up the rate.
+    /// The time the knee had to move since the last valid sample, for the rate-spike check.
+    ///
+    /// Unlike [`Self::sample_dt_s`] this is not capped at a few periods: after a host stall
+    /// (a late wake-up, a long read) the knee really has moved for the whole gap, and judging
+    /// that movement over a nominal period would call a 300 °/s swing a 3000 °/s spike and
+    /// fault a healthy sensor. The device clock is trusted when present, but it may not
+    /// claim more time than the host saw (plus one period of stamping jitter), so a device
+    /// counter that resets cannot hide a spike. The floor keeps samples stamped together
+    /// (one serial read) from dividing by zero.
+    fn elapsed_since_valid_s(&self, s: &RawSample) -> f64 {
+        let nominal_s = self.nominal_dt_ns as f64 * 1e-9;
+        let host_s = self.last_valid_t_ns.map_or(nominal_s, |prev| {
+            s.t_host_ns.saturating_sub(prev) as f64 * 1e-9
+        });
+        let elapsed_s = match (self.last_dev_us, s.t_dev_us) {
+            (Some(prev), now) if now != 0 => {
+                (f64::from(now.wrapping_sub(prev)) * 1e-6).min(host_s + nominal_s)
+            }
+            _ => host_s,
+        };
+        elapsed_s.max(0.25 * nominal_s)
+    }
+
     fn sample_dt_s(&self, s: &RawSample) -> f64 {
         let nominal = self.nominal_dt_ns as f64 * 1e-9;
         let measured = match (self.last_dev_us, s.t_dev_us) {
@@ -347,6 +371,48 @@ mod tests {
         feed(&mut k, 3.0);
         let c = feed(&mut k, 3.0);
         assert_eq!(c.fault, Some(SensorFaultKind::Spikes));
+    }
+
+    #[test]
+    fn a_swing_across_a_host_stall_is_judged_over_the_whole_stall_not_one_period() {
+        // 2 kHz nominal; the host wakes 20 ms late while the knee swings at 300 deg/s:
+        // 6 deg in 20 ms is a plausible swing, although it is 12 000 deg/s per period.
+        const PERIOD_NS: u64 = 500_000;
+        let mut k = KneeSensor::new(&GoniometerConfig::default(), 2000.0);
+        let v0 = 2.0;
+        let v1 = v0 + 6.0 / 60.0;
+        let mut s = [sample(0, v0)];
+        k.update(0, &mut s);
+        let t_stall = 40 * PERIOD_NS;
+        let mut s = [sample(t_stall, v1)];
+        let c = k.update(t_stall, &mut s);
+        assert_eq!((c.accepted, c.rejected), (1, 0), "{:?}", s[0].status);
+        assert!(c.fault.is_none());
+        // Jumps of 30 deg, one per period after the stall, are still spikes and fault.
+        let mut last = c;
+        for n in 1..=3u64 {
+            let t = t_stall + n * PERIOD_NS;
+            let mut s = [sample(t, v1 + 0.5)];
+            last = k.update(t, &mut s);
+        }
+        assert_eq!(last.fault, Some(SensorFaultKind::Spikes));
+    }
+
+    #[test]
+    fn a_device_clock_cannot_claim_more_time_than_the_host_saw() {
+        // A device counter that jumps (reset, corruption) would excuse any jump if trusted.
+        let mut k = sensor();
+        let mut s = [RawSample {
+            t_dev_us: 1_000,
+            ..sample(0, 2.0)
+        }];
+        k.update(0, &mut s);
+        let mut s = [RawSample {
+            t_dev_us: 1_001_000,
+            ..sample(10_000_000, 2.5)
+        }];
+        let c = k.update(10_000_000, &mut s);
+        assert_eq!(c.rejected, 1, "30 deg in 10 ms of host time is a spike");
     }
 
     #[test]
