@@ -2,10 +2,11 @@
 //! §4.7–4.8, models.md §5).
 //!
 //! Per sample: rail check on the voltage (a rail is a sensor fault, never an angle), linear
-//! calibration θ = gain·V + offset, plausibility (−10…130°), rate-spike rejection (three in a
-//! row are a fault), then a 2nd-order Butterworth low-pass (bilinear transform with prewarp,
-//! designed once at start-up). Velocity is the backward difference of the filtered angle over
-//! the measured sample interval, low-passed by a second Butterworth at the same cut-off.
+//! calibration θ = gain·V + offset, plausibility (−10…130°), rate-spike rejection over the
+//! time since the last valid sample (three in a row are a fault), then a 2nd-order Butterworth
+//! low-pass (bilinear transform with prewarp, designed once at start-up). Velocity is the
+//! backward difference of the filtered angle over the measured sample interval, low-passed by a
+//! second Butterworth at the same cut-off.
 //! After more than [`REINIT_AFTER_MISSING`] missing sample periods, or after a fault, the filters
 //! restart at steady state on the next valid sample — the filter never integrates across a gap.
 //!
