@@ -240,8 +240,6 @@ impl KneeSensor {
         }
     }
 
-    /// Interval to the previous valid sample [s]: device time when the adapter has it, else
-    /// host time, bounded to 0.25…4 nominal periods so one late read cannot blow up the rate.
     /// The time the knee had to move since the last valid sample, for the rate-spike check.
     ///
     /// Unlike [`Self::sample_dt_s`] this is not capped at a few periods: after a host stall
@@ -265,6 +263,9 @@ impl KneeSensor {
         elapsed_s.max(0.25 * nominal_s)
     }
 
+    /// Interval to the previous valid sample [s]: device time when the adapter has it, else
+    /// host time, bounded to 0.25…4 nominal periods so one late read cannot blow up the
+    /// velocity (a longer gap restarts the filters anyway).
     fn sample_dt_s(&self, s: &RawSample) -> f64 {
         let nominal = self.nominal_dt_ns as f64 * 1e-9;
         let measured = match (self.last_dev_us, s.t_dev_us) {
