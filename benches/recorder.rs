@@ -14,6 +14,10 @@
 //! crate's own streaming writer (single-threaded compression, no message indexes, chunks
 //! buffered), for comparison with fesd's chunk layer (src/telemetry/mcap_writer.rs).
 
+#[path = "util/args.rs"]
+mod args;
+use args::arg;
+
 use std::path::Path;
 use std::time::Instant;
 
@@ -24,15 +28,6 @@ use fesd::telemetry::{
     CdrMessage, Compression, McapRecorder, RecordSink, RecorderOptions, SensorRawMsg, SessionInfo,
     StateMsg, TickRecord, VecSink, ZSTD_LEVEL,
 };
-
-fn arg(name: &str, default: f64) -> f64 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// CPU time of this thread [s].
 fn thread_cpu_s() -> f64 {

@@ -14,6 +14,10 @@
 //! bridge keeps up and that the healthy subscriber gets every sample are in
 //! tests/rt_subscribers.rs.
 
+#[path = "util/args.rs"]
+mod args;
+use args::arg;
+
 #[path = "../tests/util/daemon.rs"]
 mod daemon;
 #[path = "../tests/util/subscriber_sessions.rs"]
@@ -22,15 +26,6 @@ mod subscriber_sessions;
 use subscriber_sessions::{Beside, Figures, run};
 
 const KINDS: [Beside; 3] = [Beside::Nothing, Beside::Stalled, Beside::Killed];
-
-fn arg(name: &str, default: usize) -> usize {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
