@@ -136,7 +136,9 @@ fn plain_mode_reports_a_live_session_line_by_line() {
             line.contains(" | supervisor running | no fault | "),
             "{line}"
         );
-        assert!(line.contains(" | phase idle | "), "{line}");
+        // The demo's c2c controller: one of its phases, in words.
+        let phase = field(&line, "phase").expect("phase");
+        assert!(["idle", "flexion", "extension"].contains(&phase), "{line}");
         let knee: f64 = field(&line, "knee")
             .and_then(|v| v.parse().ok())
             .expect("knee");

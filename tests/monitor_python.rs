@@ -112,14 +112,20 @@ fn the_python_monitor_prints_key_figures_in_text_mode() {
         .lines()
         .rfind(|l| l.contains(" live | "))
         .unwrap_or_else(|| panic!("no live line in {out}"));
-    for want in [
-        " | 100 Hz | ",
-        " | supervisor running | ",
-        " | no fault | ",
-        " | phase idle | ",
-    ] {
+    for want in [" | 100 Hz | ", " | supervisor running | ", " | no fault | "] {
         assert!(line.contains(want), "missing {want:?} in {line}");
     }
+    // The demo's c2c controller: one of its phases, in words.
+    assert!(
+        [
+            " | phase idle | ",
+            " | phase flexion | ",
+            " | phase extension | "
+        ]
+        .iter()
+        .any(|p| line.contains(p)),
+        "no c2c phase in {line}"
+    );
     let (code, _, err) = run_script(
         &py,
         "monitor.py",

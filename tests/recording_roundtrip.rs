@@ -253,6 +253,22 @@ fn run(args: &[&str], cwd: &Path) -> (i32, String, String) {
     )
 }
 
+/// One `/fesd/state` per tick of the summary, and the ticks cover `duration_s` at the demo's
+/// 100 Hz (tick 0 included) plus at most the normal stop's ramp-down (≤ 1 s, a config rule).
+fn assert_one_state_per_tick_for(r: &Recording, duration_s: f64) {
+    let ticks: u64 = r
+        .summary()
+        .and_then(|m| m.get("ticks"))
+        .and_then(|t| t.parse().ok())
+        .expect("fesd.summary has ticks");
+    assert_eq!(r.message_count("/fesd/state"), ticks);
+    let at_duration = (duration_s * 100.0) as u64 + 1;
+    assert!(
+        (at_duration..=at_duration + 100).contains(&ticks),
+        "{ticks} ticks for {duration_s} s"
+    );
+}
+
 #[test]
 fn fesd_simulate_writes_the_recording_and_prints_its_path() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -280,7 +296,7 @@ fn fesd_simulate_writes_the_recording_and_prints_its_path() {
     let r = Recording::open(&out).expect("opens");
     assert!(r.is_complete());
     assert_eq!(r.session().mode, "simulate");
-    assert_eq!(r.message_count("/fesd/state"), 1001);
+    assert_one_state_per_tick_for(&r, 10.0);
     let stop = r
         .events()
         .iter()
@@ -302,12 +318,7 @@ fn fesd_simulate_writes_the_recording_and_prints_its_path() {
         dir.path(),
     );
     assert_eq!(code, 0, "{stderr}");
-    assert_eq!(
-        Recording::open(&out)
-            .expect("opens")
-            .message_count("/fesd/state"),
-        201
-    );
+    assert_one_state_per_tick_for(&Recording::open(&out).expect("opens"), 2.0);
 }
 
 #[test]
