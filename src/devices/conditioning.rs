@@ -240,6 +240,19 @@ impl KneeSensor {
         }
     }
 
+    /// Time since the last valid sample [s] by the host clock and, when the adapter stamps its
+    /// samples, by the device clock (`None` where there is no previous stamp).
+    fn intervals_s(&self, s: &RawSample) -> (Option<f64>, Option<f64>) {
+        let host_s = self
+            .last_valid_t_ns
+            .map(|prev| s.t_host_ns.saturating_sub(prev) as f64 * 1e-9);
+        let device_s = match (self.last_dev_us, s.t_dev_us) {
+            (Some(prev), now) if now != 0 => Some(f64::from(now.wrapping_sub(prev)) * 1e-6),
+            _ => None,
+        };
+        (host_s, device_s)
+    }
+
     /// The time the knee had to move since the last valid sample, for the rate-spike check.
     ///
     /// Unlike [`Self::sample_dt_s`] this is not capped at a few periods: after a host stall
@@ -251,15 +264,9 @@ impl KneeSensor {
     /// (one serial read) from dividing by zero.
     fn elapsed_since_valid_s(&self, s: &RawSample) -> f64 {
         let nominal_s = self.nominal_dt_ns as f64 * 1e-9;
-        let host_s = self.last_valid_t_ns.map_or(nominal_s, |prev| {
-            s.t_host_ns.saturating_sub(prev) as f64 * 1e-9
-        });
-        let elapsed_s = match (self.last_dev_us, s.t_dev_us) {
-            (Some(prev), now) if now != 0 => {
-                (f64::from(now.wrapping_sub(prev)) * 1e-6).min(host_s + nominal_s)
-            }
-            _ => host_s,
-        };
+        let (host_s, device_s) = self.intervals_s(s);
+        let host_s = host_s.unwrap_or(nominal_s);
+        let elapsed_s = device_s.map_or(host_s, |d| d.min(host_s + nominal_s));
         elapsed_s.max(0.25 * nominal_s)
     }
 
@@ -267,15 +274,12 @@ impl KneeSensor {
     /// host time, bounded to 0.25…4 nominal periods so one late read cannot blow up the
     /// velocity (a longer gap restarts the filters anyway).
     fn sample_dt_s(&self, s: &RawSample) -> f64 {
-        let nominal = self.nominal_dt_ns as f64 * 1e-9;
-        let measured = match (self.last_dev_us, s.t_dev_us) {
-            (Some(prev), now) if now != 0 => f64::from(now.wrapping_sub(prev)) * 1e-6,
-            _ => match self.last_valid_t_ns {
-                Some(prev) => s.t_host_ns.saturating_sub(prev) as f64 * 1e-9,
-                None => nominal,
-            },
-        };
-        measured.clamp(0.25 * nominal, 4.0 * nominal)
+        let nominal_s = self.nominal_dt_ns as f64 * 1e-9;
+        let (host_s, device_s) = self.intervals_s(s);
+        device_s
+            .or(host_s)
+            .unwrap_or(nominal_s)
+            .clamp(0.25 * nominal_s, 4.0 * nominal_s)
     }
 }
 
