@@ -24,9 +24,10 @@ use std::time::Instant;
 use nix::time::{ClockId, clock_gettime};
 
 use fesd::config::{Config, DEMO_TOML};
+use fesd::rt::TickRecord;
 use fesd::telemetry::{
     CdrMessage, Compression, McapRecorder, RecordSink, RecorderOptions, SensorRawMsg, SessionInfo,
-    StateMsg, TickRecord, VecSink, ZSTD_LEVEL,
+    StateMsg, VecSink, ZSTD_LEVEL,
 };
 
 /// CPU time of this thread [s].

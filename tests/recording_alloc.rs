@@ -12,7 +12,8 @@ use std::path::Path;
 
 use fesd::config::{Config, DEMO_TOML};
 use fesd::devices::RawSample;
-use fesd::telemetry::{McapRecorder, RecordSink, RecorderOptions, SessionInfo, TickRecord};
+use fesd::rt::TickRecord;
+use fesd::telemetry::{McapRecorder, RecordSink, RecorderOptions, SessionInfo};
 
 fn recorder(dir: &Path, overrides: &[&str]) -> McapRecorder {
     let o: Vec<String> = overrides.iter().map(|s| (*s).to_string()).collect();

@@ -8,9 +8,10 @@ use std::process::Command;
 
 use fesd::config::{Config, DEMO_TOML};
 use fesd::replay::{Recording, RecordingEnd, RecordingOpenError};
+use fesd::rt::TickRecord;
 use fesd::telemetry::{
     CdrMessage, CycleMsg, McapRecorder, RecordSink, RecordWriteError, RecorderOptions,
-    SensorRawMsg, SessionInfo, SessionSummary, StateMsg, TickRecord, VecSink,
+    SensorRawMsg, SessionInfo, SessionSummary, StateMsg, VecSink,
 };
 
 const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/subject.toml");

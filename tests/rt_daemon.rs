@@ -123,7 +123,7 @@ fn emergency_stop_zeroes_output_within_one_tick_and_exits_4() {
     // The tick that saw the command already has zero output, and it is the tick right after
     // the last stimulating one.
     let i = from_first(&w, |s| {
-        s.operator == fesd::telemetry::OperatorCmd::EmergencyStop as u8
+        s.operator == fesd::rt::OperatorCmd::EmergencyStop as u8
     });
     let (before, at) = (&w.samples[i - 1], &w.samples[i]);
     assert!(before.pw_us[0] >= 150.0 - 1e-3);

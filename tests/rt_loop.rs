@@ -23,8 +23,8 @@ use fesd::rt::{
     LoopParams, LoopStats, MonotonicClock, Pipeline, RtShared, StopCause, TickQueues, VirtualClock,
     run_loop,
 };
+use fesd::rt::{OperatorCmd, TickRecord};
 use fesd::safety::{ApprovedPw, FaultFlags, SupervisorState};
-use fesd::telemetry::{OperatorCmd, TickRecord};
 
 fn config(extra: &[&str]) -> Config {
     let overrides: Vec<String> = extra.iter().map(|s| (*s).to_string()).collect();

@@ -12,9 +12,10 @@ use std::path::Path;
 use fesd::config::Config;
 use fesd::control::{ControlInput, Controller, KneeState, PwRequest};
 use fesd::devices::sim;
+use fesd::rt::{OperatorCmd, TickRecord};
 use fesd::rt::{Pipeline, SimulateOutcome, simulate};
 use fesd::safety::{FaultFlags, SafetyEvents as E, SupervisorState};
-use fesd::telemetry::{OperatorCmd, TickRecord, VecSink};
+use fesd::telemetry::VecSink;
 
 /// The simulated leg hangs at 90° and is weak (fmax_scale 0.2), so that 300 µs extends it to
 /// about 20° and never out of the default window (5..120°); no sensor noise.

@@ -24,7 +24,8 @@
 //!    `ceil(pw cap / step) + 1` further ticks;
 //! 9. counters equal the number of ticks each event bit was set; same input → same output.
 
-use fesd::control::{MAX_CHANNELS, PwRequest};
+use fesd::config::MAX_CHANNELS;
+use fesd::control::PwRequest;
 use fesd::safety::{
     ApprovedPw, FaultFlags, SafetyCounters, SafetyEvents as E, SafetyLimits, Sensed, StopKind,
     Supervisor, SupervisorState,

@@ -17,9 +17,8 @@ use fesd::control::{ControlInput, Controller, KneeState, PwRequest};
 use fesd::devices::sim;
 use fesd::replay::Recording;
 use fesd::rt::Pipeline;
-use fesd::telemetry::{
-    McapRecorder, OperatorCmd, RecordSink, RecorderOptions, SessionInfo, TickRecord,
-};
+use fesd::rt::{OperatorCmd, TickRecord};
+use fesd::telemetry::{McapRecorder, RecordSink, RecorderOptions, SessionInfo};
 
 /// The leg hangs at 90° and is weak, so that stimulation never leaves the angle window unless a
 /// test wants it to; no sensor noise.

@@ -25,6 +25,7 @@ use super::{AppError, Outcome, RunArgs, load_config, unix_now_ns};
 use crate::config::{Config, GoniometerKind, StimulatorKind};
 use crate::devices::{Goniometer, Stimulator, sim};
 use crate::fault_message;
+use crate::rt::OperatorCmd;
 use crate::rt::setup::{self, DmaLatencyGuard};
 use crate::rt::{
     Clock, LoopParams, LoopStats, MonotonicClock, Pipeline, RtExit, RtSetupError, RtShared,
@@ -32,8 +33,8 @@ use crate::rt::{
 };
 use crate::safety::FaultFlags;
 use crate::telemetry::{
-    BridgeSettings, BridgeThread, EventChannel, EventSender, McapRecorder, NullSink, OperatorCmd,
-    RecordSink, RecorderOpenError, RecorderOptions, SessionInfo, spawn_bridge, spawn_recorder,
+    BridgeSettings, BridgeThread, EventChannel, EventSender, McapRecorder, NullSink, RecordSink,
+    RecorderOpenError, RecorderOptions, SessionInfo, spawn_bridge, spawn_recorder,
 };
 
 /// How often the main thread looks at signals, the heartbeat and the threads.

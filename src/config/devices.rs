@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 
 use super::check::Checker;
 use super::profiles::DeviceCaps;
-use crate::control::MAX_CHANNELS;
+/// Number of stimulation channel slots every record carries (`pw_us: float32[4]`): the most
+/// `stimulator.channels` may list.
+pub const MAX_CHANNELS: usize = 4;
 
 /// `goniometer.kind`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -33,7 +33,7 @@ pub use controller::{
     TrajectoryConfig,
 };
 pub use devices::{
-    Calibration, GoniometerConfig, GoniometerKind, StimulatorConfig, StimulatorKind,
+    Calibration, GoniometerConfig, GoniometerKind, MAX_CHANNELS, StimulatorConfig, StimulatorKind,
 };
 pub use error::{ConfigError, ConfigErrorKind, Location};
 pub use leg::{

@@ -25,8 +25,7 @@ pub use simple::{
 };
 pub use trajectory::{NaturalSwing, TrajectoryController, TrajectoryParams};
 
-/// Number of stimulation channels carried by every record (`pw_us: float32[4]`).
-pub const MAX_CHANNELS: usize = 4;
+use crate::config::MAX_CHANNELS;
 
 /// What a controller sees each tick.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -16,7 +16,7 @@ pub mod sim;
 
 pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SensorFaultKind};
 
-use crate::control::MAX_CHANNELS;
+use crate::config::MAX_CHANNELS;
 use crate::safety::ApprovedPw;
 
 /// Status of one goniometer sample, as set by the adapter and the conditioning.

@@ -14,7 +14,7 @@ use super::{
     StimStatus, Stimulator,
 };
 use crate::config::Config;
-use crate::control::MAX_CHANNELS;
+use crate::config::MAX_CHANNELS;
 use crate::model::{PlantBuildError, PlantInput, SimLeg};
 use crate::safety::ApprovedPw;
 

@@ -57,7 +57,7 @@ fn faults_text(flags: u32) -> String {
 /// The figures of one sample, ` | `-separated.
 #[must_use]
 pub fn sample_fields(s: &StateSample, monitor_missed: u64) -> String {
-    let slots = usize::from(s.channels).clamp(1, crate::control::MAX_CHANNELS);
+    let slots = usize::from(s.channels).clamp(1, crate::config::MAX_CHANNELS);
     let pw: Vec<String> = (0..slots)
         .map(|c| {
             format!(

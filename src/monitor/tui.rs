@@ -23,7 +23,7 @@ use super::view::{
     CommandResult, Link, MonitorView, controller_phase_name, fault_names, local_time,
     supervisor_state_alarming, supervisor_state_name,
 };
-use crate::control::MAX_CHANNELS;
+use crate::config::MAX_CHANNELS;
 use crate::safety::SupervisorState;
 
 /// The key help shown at the bottom (and what [`super::app::key_action`] implements).

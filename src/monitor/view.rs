@@ -11,7 +11,8 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use crate::control::{ControllerPhase, MAX_CHANNELS};
+use crate::config::MAX_CHANNELS;
+use crate::control::ControllerPhase;
 use crate::safety::SupervisorState;
 use crate::telemetry::StateSample;
 use crate::telemetry::live::{

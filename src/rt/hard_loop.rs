@@ -18,10 +18,10 @@
 
 use crossbeam_channel::Sender;
 
+use super::{OperatorCmd, TickRecord};
 use crate::config::Config;
 use crate::devices::{Goniometer, Stimulator};
 use crate::safety::{FaultFlags, StopKind, SupervisorState};
-use crate::telemetry::{OperatorCmd, TickRecord};
 
 use super::{Clock, Deadline, LatencyHistogram, Pipeline, RtShared};
 

@@ -6,7 +6,20 @@
 //! bin's lower edge in whole microseconds, exactly as a cyclictest histogram reads, so the two
 //! can be compared like for like (scripts/bench-latency). Units: recorded in ns, reported in µs.
 
-use crate::telemetry::LatencySummary;
+use serde::Serialize;
+
+/// Wake-up latency percentiles of a real-time session [µs].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct LatencySummary {
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
 
 /// Width of the histogram [µs]: 1 µs bins up to 20 ms. Later samples land in the overflow
 /// count; the maximum is kept exactly either way.

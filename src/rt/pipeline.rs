@@ -5,11 +5,12 @@
 //! Invariants: `step` allocates nothing, takes no lock, logs nothing and never panics; every
 //! stimulation command it sends was made by the supervisor.
 
+use super::{OperatorCmd, TickRecord};
+use crate::config::MAX_CHANNELS;
 use crate::config::{Config, ConfigError};
-use crate::control::{ControlInput, Controller, KneeState, MAX_CHANNELS, PwRequest};
+use crate::control::{ControlInput, Controller, KneeState, PwRequest};
 use crate::devices::{FrameLog, Goniometer, KneeSensor, SampleBuf, Stimulator};
 use crate::safety::{FaultFlags, SafetyLimits, Sensed, StopKind, Supervisor, SupervisorState};
-use crate::telemetry::{OperatorCmd, TickRecord};
 
 /// The parts one tick works on, built once before the loop starts.
 pub struct Pipeline<G: Goniometer, S: Stimulator> {

@@ -12,7 +12,7 @@
 
 use std::sync::atomic::{AtomicU8, AtomicU32, AtomicU64, Ordering};
 
-use crate::telemetry::OperatorCmd;
+use super::OperatorCmd;
 
 /// What the start gate says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -4,12 +4,13 @@
 //! Single-threaded on purpose: records go straight to the sink, so the figure "one simulated
 //! hour in N seconds" is the cost on one core, recording included.
 
+use super::{OperatorCmd, TickRecord};
 use crate::config::{Config, ConfigError};
 use crate::control::{self, ControllerBuildError};
 use crate::devices::sim;
 use crate::model::PlantBuildError;
 use crate::safety::{StopKind, SupervisorState};
-use crate::telemetry::{OperatorCmd, RecordSink, RecordWriteError, SessionSummary, TickRecord};
+use crate::telemetry::{RecordSink, RecordWriteError, SessionSummary};
 
 use super::Pipeline;
 

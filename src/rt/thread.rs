@@ -12,8 +12,8 @@ use std::time::Duration;
 
 use crossbeam_channel::{Receiver, bounded};
 
+use super::TickRecord;
 use crate::devices::{Goniometer, Stimulator};
-use crate::telemetry::TickRecord;
 
 use super::setup::{STACK_MARGIN_KB, setup_rt_thread};
 use super::{

@@ -10,7 +10,7 @@
 //! a non-zero pulse width is at least the device minimum; the frequency is 0 exactly when
 //! every channel is off.
 
-use crate::control::MAX_CHANNELS;
+use crate::config::MAX_CHANNELS;
 
 /// A stimulation command that passed the supervisor. Only this module can make one.
 ///

@@ -6,7 +6,7 @@
 //! not read files or the clock. Units are in the field names (µs, mA, µC, deg, ns, s, Hz).
 
 use crate::config::Config;
-use crate::control::MAX_CHANNELS;
+use crate::config::MAX_CHANNELS;
 
 /// The limits in force: the lower of the device cap and the subject cap, per quantity.
 ///

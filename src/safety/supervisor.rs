@@ -10,7 +10,8 @@ use super::approved::ApprovedPw;
 use super::channel::{self, Ask, Prev};
 use super::flags::{FaultFlags, SafetyCounters, SafetyEvents as E};
 use super::limits::{Derived, SafetyLimits};
-use crate::control::{MAX_CHANNELS, PwRequest};
+use crate::config::MAX_CHANNELS;
+use crate::control::PwRequest;
 
 /// Supervisor state (`supervisor_state` in `/fesd/state`).
 ///

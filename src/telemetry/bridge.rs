@@ -31,15 +31,16 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 
+use super::EventSender;
 use super::live::{
     COMMAND_EMERGENCY_STOP, COMMAND_MAX_CLIENTS, COMMAND_STOP, CommandReply, CommandRequest,
     REPLY_ACCEPTED, REPLY_REFUSED_UNKNOWN, REPLY_SESSION_ENDED, STATE_HISTORY,
     STATE_MAX_SUBSCRIBER_BUFFER, STATE_MAX_SUBSCRIBERS, StateSample, command_service, event_id,
     events_service, state_service,
 };
-use super::{EventSender, OperatorCmd, TickRecord};
 use crate::rt::setup::{block_termination_signals, keep_off_cpu};
 use crate::rt::{LatencyHistogram, RtShared};
+use crate::rt::{OperatorCmd, TickRecord};
 
 /// How long the bridge sleeps when it has nothing to do. It bounds how late an operator
 /// command reaches the loop (plus at most one tick).

@@ -22,8 +22,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::devices::SampleStatus;
+use crate::rt::TickRecord;
 use crate::safety::{FaultFlags, SafetyEvents};
-use crate::telemetry::TickRecord;
 
 /// Episodes of the same bit closer than this are one episode [ns] (1 s: longer than any
 /// flicker of a clamp at the loop rates of architecture.md §8, shorter than a swing cycle's
@@ -635,8 +635,8 @@ mod tests {
     use super::*;
     use crate::control::ControllerPhase;
     use crate::devices::RawSample;
+    use crate::rt::OperatorCmd;
     use crate::safety::SupervisorState;
-    use crate::telemetry::OperatorCmd;
 
     fn rec(tick: u64, period_ns: u64) -> TickRecord {
         TickRecord {

@@ -13,7 +13,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use super::TickRecord;
+use crate::rt::TickRecord;
 
 /// Layout version of [`StateSample`] (also in its type name).
 pub const STATE_LAYOUT_VERSION: u32 = 1;

@@ -23,7 +23,7 @@ use super::events::{
 };
 use crate::control::CycleRecord;
 use crate::devices::{Frame, RawSample};
-use crate::telemetry::TickRecord;
+use crate::rt::TickRecord;
 
 /// Topic of the per-tick state.
 pub const TOPIC_STATE: &str = "/fesd/state";

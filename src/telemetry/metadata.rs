@@ -171,7 +171,7 @@ fn flatten(prefix: &str, v: &serde_json::Value, m: &mut BTreeMap<String, String>
 mod tests {
     use super::*;
     use crate::control::CycleRecord;
-    use crate::telemetry::LatencySummary;
+    use crate::rt::LatencySummary;
 
     #[test]
     fn session_metadata_names_config_subject_and_time() {

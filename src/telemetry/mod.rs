@@ -1,4 +1,5 @@
-//! Telemetry: the per-tick record, the MCAP recorder and the live iceoryx2 bridge.
+//! Telemetry: the MCAP recorder and the live iceoryx2 bridge, fed with the rt room's
+//! per-tick [`TickRecord`](crate::rt::TickRecord)s.
 //!
 //! The rt thread fills one fixed-size [`TickRecord`] per tick and copies it into the telemetry
 //! queues with `try_send`. Everything else in this room runs on other threads (or inline in
@@ -14,7 +15,6 @@ pub mod live;
 mod mcap_writer;
 pub mod messages;
 pub mod metadata;
-mod record;
 mod recorder;
 mod recorder_thread;
 mod sink;
@@ -27,11 +27,10 @@ pub use live::StateSample;
 pub use mcap_writer::Compression;
 pub use messages::{CdrMessage, CycleMsg, SensorRawMsg, StateMsg, StimFrameMsg};
 pub use metadata::SessionInfo;
-pub use record::{OperatorCmd, TickRecord};
 pub use recorder::{McapRecorder, RecorderOpenError, RecorderOptions, ZSTD_LEVEL};
 pub use recorder_thread::{
     EventChannel, EventSender, RecorderJoinError, RecorderReport, RecorderThread, SessionEvent,
     merge_summaries, spawn_recorder,
 };
 pub use sink::{NullSink, RecordSink, RecordWriteError, VecSink};
-pub use summary::{LatencySummary, SessionSummary};
+pub use summary::SessionSummary;

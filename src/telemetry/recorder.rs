@@ -47,9 +47,10 @@ use super::messages::{
 use super::metadata::{
     SESSION_METADATA, SUMMARY_METADATA, SessionInfo, session_metadata, summary_metadata,
 };
-use super::{RecordSink, RecordWriteError, SessionSummary, TickRecord};
+use super::{RecordSink, RecordWriteError, SessionSummary};
 use crate::config::TelemetryConfig;
 use crate::devices::FrameDir;
+use crate::rt::TickRecord;
 
 /// zstd level of the recorder: -1, zstd's first fast level. In `cargo bench --bench recorder`
 /// it costs about 13 % less CPU per tick than level 1 (and 20 % less than the default level 3)

@@ -18,8 +18,9 @@ use std::time::Duration;
 
 use crossbeam_channel::{Receiver, Sender, TryRecvError, unbounded};
 
-use super::{RecordSink, RecordWriteError, SessionSummary, TickRecord};
+use super::{RecordSink, RecordWriteError, SessionSummary};
 use crate::rt::RtShared;
+use crate::rt::TickRecord;
 use crate::rt::setup::{block_termination_signals, keep_off_cpu};
 use crate::safety::FaultFlags;
 

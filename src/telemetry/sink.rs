@@ -1,7 +1,8 @@
 //! Where records go: the seam between the loop (or `simulate`) and the recorder
 //! (copper's `WriteStream`). The MCAP recorder implements it; so do the test sinks.
 
-use super::{SessionSummary, TickRecord};
+use super::SessionSummary;
+use crate::rt::TickRecord;
 
 /// Why a record could not be written.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

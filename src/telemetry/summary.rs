@@ -5,21 +5,8 @@ use std::fmt;
 
 use serde::Serialize;
 
-use super::TickRecord;
 use crate::control::CycleRecord;
-
-/// Wake-up latency percentiles of a real-time session [µs].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
-pub struct LatencySummary {
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// 99.9th percentile.
-    pub p999_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
+use crate::rt::{LatencySummary, TickRecord};
 
 /// What a session did, in numbers.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]

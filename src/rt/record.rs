@@ -1,6 +1,7 @@
 //! The per-tick record: everything one tick did, in one `Copy` value (copper's CopperList).
 
-use crate::control::{CycleRecord, MAX_CHANNELS};
+use crate::config::MAX_CHANNELS;
+use crate::control::CycleRecord;
 use crate::devices::{FrameLog, SampleBuf};
 
 /// An operator command that reached the loop.
