@@ -17,7 +17,7 @@ use crossbeam_channel::bounded;
 use fesd::config::{Config, DEMO_TOML};
 use fesd::devices::sim::{SimGoniometer, SimStimulator};
 use fesd::devices::{
-    FrameLog, GonioIoError, Goniometer, SampleBuf, StimIoError, StimStatus, Stimulator,
+    FrameLog, GonioFault, Goniometer, SampleBuf, StimFault, StimStatus, Stimulator,
 };
 use fesd::rt::{
     LoopParams, LoopStats, MonotonicClock, Pipeline, RtShared, StopCause, TickQueues, VirtualClock,
@@ -285,10 +285,13 @@ struct PanickingGonio {
 }
 
 impl Goniometer for PanickingGonio {
-    fn poll(&mut self, now_ns: u64, out: &mut SampleBuf) -> Result<usize, GonioIoError> {
+    fn poll(&mut self, now_ns: u64, out: &mut SampleBuf) -> Result<usize, GonioFault> {
         self.polls += 1;
         assert!(self.polls < 50, "simulated driver bug");
         self.inner.poll(now_ns, out)
+    }
+    fn sample_rate_hz(&self) -> f64 {
+        self.inner.sample_rate_hz()
     }
     fn name(&self) -> &'static str {
         "panicking"
@@ -301,14 +304,19 @@ struct WatchedStim {
 }
 
 impl Stimulator for WatchedStim {
-    fn set_target(&mut self, pw: &ApprovedPw) {
+    fn set_target(&mut self, pw: ApprovedPw) {
         self.stopped_last.store(false, Ordering::SeqCst);
         self.inner.set_target(pw);
     }
-    fn poll(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<StimStatus, StimIoError> {
-        self.inner.poll(now_ns, frames)
+    fn poll(
+        &mut self,
+        now_ns: u64,
+        loop_healthy: bool,
+        frames: &mut FrameLog,
+    ) -> Result<StimStatus, StimFault> {
+        self.inner.poll(now_ns, loop_healthy, frames)
     }
-    fn stop(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<(), StimIoError> {
+    fn stop(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<(), StimFault> {
         self.stopped_last.store(true, Ordering::SeqCst);
         self.inner.stop(now_ns, frames)
     }

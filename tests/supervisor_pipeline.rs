@@ -11,7 +11,7 @@ use std::path::Path;
 
 use fesd::config::Config;
 use fesd::control::{ControlInput, Controller, KneeState, PwRequest};
-use fesd::devices::sim;
+use fesd::devices::{Goniometer, sim};
 use fesd::rt::{OperatorCmd, TickRecord};
 use fesd::rt::{Pipeline, SimulateOutcome, simulate};
 use fesd::safety::{FaultFlags, SafetyEvents as E, SupervisorState};

@@ -207,10 +207,46 @@ fn limits() -> impl Strategy<Value = SafetyLimits> {
         )
 }
 
+/// The values of an approved command (an `ApprovedPw` cannot be kept past its tick).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Out {
+    pw_us: [f32; MAX_CHANNELS],
+    current_ma: [f32; MAX_CHANNELS],
+    frequency_hz: f32,
+}
+
+impl Out {
+    const ZERO: Out = Out {
+        pw_us: [0.0; MAX_CHANNELS],
+        current_ma: [0.0; MAX_CHANNELS],
+        frequency_hz: 0.0,
+    };
+
+    fn of(a: &ApprovedPw) -> Self {
+        Self {
+            pw_us: a.pw_us(),
+            current_ma: a.current_ma(),
+            frequency_hz: a.frequency_hz(),
+        }
+    }
+    fn pw_us(&self) -> [f32; MAX_CHANNELS] {
+        self.pw_us
+    }
+    fn current_ma(&self) -> [f32; MAX_CHANNELS] {
+        self.current_ma
+    }
+    fn frequency_hz(&self) -> f32 {
+        self.frequency_hz
+    }
+    fn is_zero(&self) -> bool {
+        self.pw_us.iter().all(|&p| p == 0.0)
+    }
+}
+
 /// One tick as the test saw it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Seen {
-    out: ApprovedPw,
+    out: Out,
     events: u32,
     faults: u32,
     state: SupervisorState,
@@ -236,7 +272,7 @@ fn run(
                 Action::EStop => sup.request_stop(StopKind::Emergency),
                 Action::None | Action::Latch(_) => {}
             }
-            let out = sup.apply(&seg.req, &s, tick);
+            let out = Out::of(&sup.apply(&seg.req, &s, tick));
             let seen_apply = Seen {
                 out,
                 events: sup.events().0,
@@ -272,7 +308,7 @@ fn check(l: &SafetyLimits, segments: &[Segment]) -> Result<(), TestCaseError> {
     let charge_nc = f64::from(l.charge_max_uc) * 1e3;
     let max_burst_ticks = (l.max_burst_s / l.dt_s + 1e-9).floor() as usize;
     let ramp_bound = ramp_bound_ticks(l);
-    let mut prev = ApprovedPw::zero();
+    let mut prev = Out::ZERO;
     let mut prev_faults = 0u32;
     let mut estopped = false;
     let mut stop_at: Option<usize> = None;
@@ -578,7 +614,8 @@ fn fault_label(name: &str) -> &'static str {
 
 /// The properties above would hold vacuously if the generated sessions never stimulated or
 /// never reached the interesting transitions. Sample the same strategies with a fixed seed
-/// and require that each situation occurs.
+/// and require that each situation occurs (512 cases: with 256, which rare external latch the
+/// seed happens to draw depends on how many fault bits exist).
 #[test]
 fn generated_sessions_reach_every_situation_the_properties_talk_about() {
     use proptest::strategy::ValueTree;
@@ -588,7 +625,7 @@ fn generated_sessions_reach_every_situation_the_properties_talk_about() {
     let arbitrary = arbitrary_case();
     let healthy = healthy_case();
     let mut seen = std::collections::BTreeMap::<&str, u64>::new();
-    for k in 0..256 {
+    for k in 0..512 {
         let (l, segments) = if k % 2 == 0 {
             arbitrary.new_tree(&mut runner).map(|t| t.current())
         } else {
@@ -596,7 +633,7 @@ fn generated_sessions_reach_every_situation_the_properties_talk_about() {
         }
         .expect("strategy samples");
         let (log, _) = run(&l, &segments);
-        let mut prev = ApprovedPw::zero();
+        let mut prev = Out::ZERO;
         let mut run_len = 0usize;
         let mut on_faults = 0u32;
         let max_burst_ticks = (l.max_burst_s / l.dt_s + 1e-9).floor() as usize;

@@ -14,7 +14,7 @@ use std::process::Command;
 
 use fesd::config::Config;
 use fesd::control::{ControlInput, Controller, KneeState, PwRequest};
-use fesd::devices::sim;
+use fesd::devices::{Goniometer, sim};
 use fesd::replay::Recording;
 use fesd::rt::Pipeline;
 use fesd::rt::{OperatorCmd, TickRecord};

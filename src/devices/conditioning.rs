@@ -77,6 +77,47 @@ impl Butterworth2 {
     }
 }
 
+/// What the conditioning made of one sample ([`RawSample::verdict`], recorded beside the
+/// adapter's own status so that a replay can tell the step's input from its judgement).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum SampleVerdict {
+    /// Not judged yet (as an adapter delivers it).
+    #[default]
+    NotJudged = 0,
+    /// Accepted: calibrated, plausible and filtered.
+    Accepted = 1,
+    /// Refused because the adapter already marked it bad (stale, parse error, rail, ...).
+    Refused = 2,
+    /// At or beyond a voltage rail (a sensor fault, never an angle).
+    Rail = 3,
+    /// Calibrated angle outside the plausible range.
+    Implausible = 4,
+    /// A rate spike: further from the last valid angle than `max_rate_dps` allows.
+    Spike = 5,
+}
+
+impl SampleVerdict {
+    /// Every verdict with its recorded name, in code order.
+    pub const ALL: [(SampleVerdict, &'static str); 6] = [
+        (SampleVerdict::NotJudged, "not_judged"),
+        (SampleVerdict::Accepted, "accepted"),
+        (SampleVerdict::Refused, "refused"),
+        (SampleVerdict::Rail, "rail"),
+        (SampleVerdict::Implausible, "implausible"),
+        (SampleVerdict::Spike, "spike"),
+    ];
+
+    /// The verdict recorded as `code` (unknown codes read as not judged).
+    #[must_use]
+    pub fn from_code(code: u8) -> Self {
+        Self::ALL
+            .iter()
+            .find(|(v, _)| *v as u8 == code)
+            .map_or(SampleVerdict::NotJudged, |(v, _)| *v)
+    }
+}
+
 /// Why the sensor is considered faulty this tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
@@ -160,7 +201,8 @@ impl KneeSensor {
         self.gain_deg_per_v * volts + self.offset_deg
     }
 
-    /// Condition this tick's samples (statuses are updated in place) at host time `now_ns`.
+    /// Condition this tick's samples at host time `now_ns`, writing each sample's
+    /// [`RawSample::verdict`] (the adapter's status is left as delivered).
     pub fn update(&mut self, now_ns: u64, samples: &mut [RawSample]) -> Conditioned {
         let mut fault = None;
         let mut accepted = 0;
@@ -169,11 +211,12 @@ impl KneeSensor {
         for s in samples.iter_mut() {
             raw_value = s.raw;
             if !matches!(s.status, SampleStatus::Ok | SampleStatus::Gap) {
+                s.verdict = SampleVerdict::Refused;
                 rejected += 1;
                 continue;
             }
             if !s.volts.is_finite() || s.volts <= self.rail_low_v || s.volts >= self.rail_high_v {
-                s.status = SampleStatus::Rail;
+                s.verdict = SampleVerdict::Rail;
                 fault = Some(SensorFaultKind::Rail);
                 self.needs_reinit = true;
                 rejected += 1;
@@ -181,7 +224,7 @@ impl KneeSensor {
             }
             let angle = self.angle_of_volts(s.volts);
             if !(PLAUSIBLE_ANGLE_MIN_DEG..=PLAUSIBLE_ANGLE_MAX_DEG).contains(&angle) {
-                s.status = SampleStatus::Implausible;
+                s.verdict = SampleVerdict::Implausible;
                 fault = Some(SensorFaultKind::Implausible);
                 self.needs_reinit = true;
                 rejected += 1;
@@ -193,7 +236,7 @@ impl KneeSensor {
                 && ((angle - self.last_raw_deg) / self.elapsed_since_valid_s(s)).abs()
                     > self.max_rate_dps
             {
-                s.status = SampleStatus::Implausible;
+                s.verdict = SampleVerdict::Spike;
                 self.spike_run += 1;
                 if self.spike_run >= SPIKES_FOR_FAULT {
                     fault = Some(SensorFaultKind::Spikes);
@@ -223,6 +266,7 @@ impl KneeSensor {
             self.last_raw_deg = angle;
             self.last_valid_t_ns = Some(s.t_host_ns);
             self.last_dev_us = (s.t_dev_us != 0).then_some(s.t_dev_us);
+            s.verdict = SampleVerdict::Accepted;
             accepted += 1;
         }
         let sample_age_ns = self
@@ -295,6 +339,7 @@ mod tests {
             seq: 0,
             t_dev_us: 0,
             status: SampleStatus::Ok,
+            verdict: SampleVerdict::NotJudged,
         }
     }
 
@@ -351,7 +396,12 @@ mod tests {
         let mut s = [sample(10_000_000, 3.99)];
         let c = k.update(10_000_000, &mut s);
         assert_eq!(c.fault, Some(SensorFaultKind::Rail));
-        assert_eq!(s[0].status, SampleStatus::Rail);
+        assert_eq!(s[0].verdict, SampleVerdict::Rail);
+        assert_eq!(
+            s[0].status,
+            SampleStatus::Ok,
+            "the adapter status is left as delivered"
+        );
         assert_eq!(
             c.sample_age_ns, 10_000_000,
             "the rail sample is not a valid sample"
@@ -392,7 +442,7 @@ mod tests {
         let t_stall = 40 * PERIOD_NS;
         let mut s = [sample(t_stall, v1)];
         let c = k.update(t_stall, &mut s);
-        assert_eq!((c.accepted, c.rejected), (1, 0), "{:?}", s[0].status);
+        assert_eq!((c.accepted, c.rejected), (1, 0), "{:?}", s[0].verdict);
         assert!(c.fault.is_none());
         // Jumps of 30 deg, one per period after the stall, are still spikes and fault.
         let mut last = c;

@@ -12,14 +12,17 @@
 //! serial-line, Firmata, Comedi) plug in behind the same traits.
 
 mod conditioning;
+mod fault;
 pub mod sim;
 
-pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SensorFaultKind};
+pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SampleVerdict, SensorFaultKind};
+pub use fault::{GonioFault, StimFault};
 
-use crate::config::MAX_CHANNELS;
 use crate::safety::ApprovedPw;
 
-/// Status of one goniometer sample, as set by the adapter and the conditioning.
+/// Status of one goniometer sample, as the adapter delivered it. The signal conditioning never
+/// changes it: its own judgement is [`RawSample::verdict`], so a recording holds both the input
+/// of the step and what the step made of it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[repr(u8)]
 pub enum SampleStatus {
@@ -52,8 +55,11 @@ pub struct RawSample {
     pub seq: u32,
     /// Device sampling time [µs] (0 when the adapter has none).
     pub t_dev_us: u32,
-    /// Sample status.
+    /// Sample status, as set by the adapter.
     pub status: SampleStatus,
+    /// What the signal conditioning made of the sample (set by [`KneeSensor::update`]; an
+    /// adapter leaves it at its default).
+    pub verdict: SampleVerdict,
 }
 
 /// Capacity of one tick's sample buffer. More than this in one tick is a backlog: the oldest
@@ -103,7 +109,7 @@ impl SampleBuf {
         &self.samples[..self.len]
     }
 
-    /// Mutable access for the conditioning, which sets statuses.
+    /// Mutable access for the conditioning, which sets the verdicts.
     pub fn as_mut_slice(&mut self) -> &mut [RawSample] {
         &mut self.samples[..self.len]
     }
@@ -146,19 +152,16 @@ pub struct SimTruth {
     pub activation: f64,
 }
 
-/// Why a goniometer read failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum GonioIoError {
-    /// The port disappeared or returned an I/O error.
-    #[error("goniometer port failed (errno {0})")]
-    Port(i32),
-}
-
-/// A goniometer adapter.
+/// A goniometer adapter (ros2_control's `read`). Opening is separate and may block; every
+/// method here is called from the rt thread and must not block, sleep or allocate.
 pub trait Goniometer: Send {
     /// Drain every sample that arrived up to `now_ns` into `out` without blocking; returns the
-    /// number of samples added.
-    fn poll(&mut self, now_ns: u64, out: &mut SampleBuf) -> Result<usize, GonioIoError>;
+    /// number of samples added. An error is a fault of the adapter (latched by the caller);
+    /// bad samples are not errors, they are delivered with their [`SampleStatus`].
+    fn poll(&mut self, now_ns: u64, out: &mut SampleBuf) -> Result<usize, GonioFault>;
+    /// The adapter's sample rate [Hz]: configured, or measured at open (the conditioning's
+    /// filters are designed for it).
+    fn sample_rate_hz(&self) -> f64;
     /// Ground truth, for the simulated leg only.
     fn sim_truth(&self) -> Option<SimTruth> {
         None
@@ -267,37 +270,86 @@ impl FrameLog {
     }
 }
 
-/// What a stimulator reports after a poll.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// What a stimulator reports after a healthy poll. A fault is the `Err` of
+/// [`Stimulator::poll`] instead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[must_use]
 pub struct StimStatus {
-    /// The device is answering (previous command acknowledged or none outstanding).
+    /// The device is answering: the previous command was acknowledged, or none is outstanding
+    /// and none is overdue. A tick with an unhealthy stimulator counts towards the deadman.
     pub healthy: bool,
-    /// Output the device is believed to apply now [µs] per channel slot.
-    pub applied_pw_us: [f32; MAX_CHANNELS],
-    /// A device-reported emergency stop (e.g. SM2 StimulationError −1).
-    pub emergency: bool,
-    /// A device fault (error reply, timeouts in a row, electrode error) — latch.
-    pub fault: bool,
 }
 
-/// Why a stimulator operation failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum StimIoError {
-    /// The port disappeared or a write failed.
-    #[error("stimulator port failed (errno {0})")]
-    Port(i32),
-}
-
-/// A stimulator driver.
+/// A stimulator driver (ros2_control's `write`). Opening (port, handshake, start-up checks) is
+/// separate and may block; every method here is called from the rt thread and must not block,
+/// sleep, wait for a reply or allocate.
 pub trait Stimulator: Send {
-    /// Make `pw` the newest set-point (latest value wins; nothing is queued).
-    fn set_target(&mut self, pw: &ApprovedPw);
+    /// Make `pw` the newest set-point (latest value wins; nothing is queued). The command is
+    /// consumed: a driver cannot keep an approval for later, only the values it carries.
+    fn set_target(&mut self, pw: ApprovedPw);
     /// Read replies, advance the protocol by at most one frame, log every byte.
-    fn poll(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<StimStatus, StimIoError>;
+    ///
+    /// `loop_healthy` says whether this tick may feed the device's watchdog (devices.md §5.2:
+    /// fresh plausible sensor sample, supervisor not faulted, loop on time): keep-alives are
+    /// sent only when it is true, so a sick loop lets the device stop on its own.
+    fn poll(
+        &mut self,
+        now_ns: u64,
+        loop_healthy: bool,
+        frames: &mut FrameLog,
+    ) -> Result<StimStatus, StimFault>;
     /// Send the device's Stop (zero output first); the last frame of every exit path.
-    fn stop(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<(), StimIoError>;
+    fn stop(&mut self, now_ns: u64, frames: &mut FrameLog) -> Result<(), StimFault>;
+    /// A duplicate of the port and the device's Stop frame, for the main thread to write when
+    /// the rt loop hangs (devices.md §5.5). `None` for devices without a port (the simulated
+    /// leg). Called once, before the loop starts.
+    fn last_resort_stop(&self) -> Option<LastResortStop> {
+        None
+    }
     /// Driver name (`stimulator.kind`).
     fn name(&self) -> &'static str;
+}
+
+/// Longest Stop frame any protocol needs [bytes] (an SM2 StopChannelListMode is 7, SM3
+/// Ml_stop about 10 after stuffing).
+pub const LAST_RESORT_FRAME_MAX: usize = 32;
+
+/// The main thread's last resort: its own duplicate of the stimulator's port fd and the
+/// device's Stop frame, written when the rt heartbeat stalls (devices.md §5.5). Every protocol
+/// resynchronises on its start byte, so the frame is safe whatever the loop was writing.
+#[derive(Debug)]
+pub struct LastResortStop {
+    fd: std::os::fd::OwnedFd,
+    frame: [u8; LAST_RESORT_FRAME_MAX],
+    len: usize,
+}
+
+impl LastResortStop {
+    /// Keep `fd` (a duplicate of the port) and `frame`; `None` when the frame is too long.
+    #[must_use]
+    pub fn new(fd: std::os::fd::OwnedFd, frame: &[u8]) -> Option<Self> {
+        if frame.len() > LAST_RESORT_FRAME_MAX {
+            return None;
+        }
+        let mut buf = [0u8; LAST_RESORT_FRAME_MAX];
+        buf[..frame.len()].copy_from_slice(frame);
+        Some(Self {
+            fd,
+            frame: buf,
+            len: frame.len(),
+        })
+    }
+
+    /// The Stop frame.
+    #[must_use]
+    pub fn frame(&self) -> &[u8] {
+        &self.frame[..self.len]
+    }
+
+    /// Write the Stop frame once; returns the bytes written.
+    pub fn fire(&self) -> nix::Result<usize> {
+        nix::unistd::write(&self.fd, self.frame())
+    }
 }
 
 #[cfg(test)]

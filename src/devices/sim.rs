@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
 use super::{
-    FrameLog, GonioIoError, Goniometer, RawSample, SampleBuf, SampleStatus, SimTruth, StimIoError,
+    FrameLog, GonioFault, Goniometer, RawSample, SampleBuf, SampleStatus, SimTruth, StimFault,
     StimStatus, Stimulator,
 };
 use crate::config::Config;
@@ -49,16 +49,6 @@ impl SimLink {
             frequency_hz: f64::from(f32::from_bits(self.frequency_hz.load(Ordering::Relaxed))),
         }
     }
-
-    fn applied(&self) -> [f32; MAX_CHANNELS] {
-        let mut out = [0.0; MAX_CHANNELS];
-        if !self.stopped.load(Ordering::Relaxed) {
-            for (o, a) in out.iter_mut().zip(&self.pw_us) {
-                *o = f32::from_bits(a.load(Ordering::Relaxed));
-            }
-        }
-        out
-    }
 }
 
 /// The simulated goniometer: owns the leg.
@@ -91,22 +81,10 @@ pub fn pair(cfg: &Config) -> Result<(SimGoniometer, SimStimulator), PlantBuildEr
     Ok((gonio, SimStimulator { link }))
 }
 
-impl SimGoniometer {
-    /// The simulated leg (for tests and ground truth).
-    #[must_use]
-    pub fn leg(&self) -> &SimLeg {
-        &self.leg
-    }
-
-    /// Sample rate of the simulated adapter [Hz] (one sample per tick).
-    #[must_use]
-    pub fn sample_rate_hz(&self) -> f64 {
-        self.rate_hz
-    }
-}
+impl SimGoniometer {}
 
 impl Goniometer for SimGoniometer {
-    fn poll(&mut self, now_ns: u64, out: &mut SampleBuf) -> Result<usize, GonioIoError> {
+    fn poll(&mut self, now_ns: u64, out: &mut SampleBuf) -> Result<usize, GonioFault> {
         let input = self.link.input(self.quad_slot);
         if let Some(last) = self.last_ns {
             let dt_s = now_ns.saturating_sub(last) as f64 * 1e-9;
@@ -137,8 +115,14 @@ impl Goniometer for SimGoniometer {
             } else {
                 SampleStatus::Ok
             },
+            ..RawSample::default()
         });
         Ok(1)
+    }
+
+    /// One sample per poll, and the loop polls once per tick.
+    fn sample_rate_hz(&self) -> f64 {
+        self.rate_hz
     }
 
     fn sim_truth(&self) -> Option<SimTruth> {
@@ -151,21 +135,21 @@ impl Goniometer for SimGoniometer {
 }
 
 impl Stimulator for SimStimulator {
-    fn set_target(&mut self, pw: &ApprovedPw) {
-        self.link.store(pw);
+    fn set_target(&mut self, pw: ApprovedPw) {
+        self.link.store(&pw);
     }
 
-    fn poll(&mut self, _now_ns: u64, _frames: &mut FrameLog) -> Result<StimStatus, StimIoError> {
-        Ok(StimStatus {
-            healthy: true,
-            applied_pw_us: self.link.applied(),
-            emergency: false,
-            fault: false,
-        })
+    fn poll(
+        &mut self,
+        _now_ns: u64,
+        _loop_healthy: bool,
+        _frames: &mut FrameLog,
+    ) -> Result<StimStatus, StimFault> {
+        Ok(StimStatus { healthy: true })
     }
 
-    fn stop(&mut self, _now_ns: u64, _frames: &mut FrameLog) -> Result<(), StimIoError> {
-        self.link.store(&ApprovedPw::zero());
+    fn stop(&mut self, _now_ns: u64, _frames: &mut FrameLog) -> Result<(), StimFault> {
+        self.link.store(&ApprovedPw::zero(0));
         self.link.stopped.store(true, Ordering::Relaxed);
         Ok(())
     }

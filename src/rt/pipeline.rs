@@ -104,7 +104,13 @@ impl<G: Goniometer, S: Stimulator> Pipeline<G, S> {
 
         // read
         self.samples.clear();
-        let gonio_ok = self.gonio.poll(now_ns, &mut self.samples).is_ok();
+        let gonio_ok = match self.gonio.poll(now_ns, &mut self.samples) {
+            Ok(_) => true,
+            Err(_) => {
+                self.supervisor.latch(FaultFlags::GONIOMETER);
+                false
+            }
+        };
         let cond = self.sensor.update(now_ns, self.samples.as_mut_slice());
 
         // update
@@ -149,20 +155,19 @@ impl<G: Goniometer, S: Stimulator> Pipeline<G, S> {
             sensor_fault: cond.fault.is_some(),
         };
         let approved = self.supervisor.apply(&req, &sensed, tick);
+        let applied_pw_us = approved.pw_us();
+        let applied_current_ma = approved.current_ma();
+        let applied_frequency_hz = approved.frequency_hz();
 
         // write
         self.frames.clear();
-        self.stim.set_target(&approved);
-        let stim_status = self.stim.poll(now_ns, &mut self.frames);
-        let stim_ok = match stim_status {
-            Ok(st) => {
-                if st.emergency {
-                    self.supervisor.request_stop(StopKind::Emergency);
-                }
-                if st.fault {
-                    self.supervisor.latch(FaultFlags::STIMULATOR);
-                }
-                st.healthy
+        self.stim.set_target(approved);
+        let loop_healthy = sensor_ok && !self.supervisor.faults().any();
+        let stim_ok = match self.stim.poll(now_ns, loop_healthy, &mut self.frames) {
+            Ok(st) => st.healthy,
+            Err(f) if f.is_emergency() => {
+                self.supervisor.request_stop(StopKind::Emergency);
+                false
             }
             Err(_) => {
                 self.supervisor.latch(FaultFlags::STIMULATOR);
@@ -179,7 +184,7 @@ impl<G: Goniometer, S: Stimulator> Pipeline<G, S> {
                 self.supervisor.latch(FaultFlags::DEADMAN);
             }
         }
-        self.last_applied_pw_us = approved.pw_us();
+        self.last_applied_pw_us = applied_pw_us;
 
         // record
         let truth = self.gonio.sim_truth();
@@ -195,9 +200,9 @@ impl<G: Goniometer, S: Stimulator> Pipeline<G, S> {
             cond.sample_age_ns as f32 * 1e-6
         };
         rec.pw_cmd_us = req.pw_us;
-        rec.pw_us = approved.pw_us();
-        rec.current_ma = approved.current_ma();
-        rec.frequency_hz = approved.frequency_hz();
+        rec.pw_us = applied_pw_us;
+        rec.current_ma = applied_current_ma;
+        rec.frequency_hz = applied_frequency_hz;
         rec.reference_deg = req.reference_deg;
         rec.active_moment_nm = truth.map_or(f64::NAN, |t| t.active_moment_nm);
         rec.true_angle_deg = truth.map_or(f64::NAN, |t| t.angle_deg);

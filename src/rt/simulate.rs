@@ -7,7 +7,7 @@
 use super::{OperatorCmd, TickRecord};
 use crate::config::{Config, ConfigError};
 use crate::control::{self, ControllerBuildError};
-use crate::devices::sim;
+use crate::devices::{Goniometer, sim};
 use crate::model::PlantBuildError;
 use crate::safety::{StopKind, SupervisorState};
 use crate::telemetry::{RecordSink, RecordWriteError, SessionSummary};

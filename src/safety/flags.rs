@@ -36,10 +36,13 @@ impl FaultFlags {
     pub const DEADMAN: u32 = 1 << 8;
     /// An emergency stop (operator or device e-stop).
     pub const EMERGENCY_STOP: u32 = 1 << 9;
+    /// The goniometer adapter failed (port gone, garbage, a restart during stimulation).
+    /// (Bit 10 is reserved for the controller fault.)
+    pub const GONIOMETER: u32 = 1 << 11;
 
     /// Every defined bit with its snake_case name and a one-line description, in bit order.
     /// [`crate::fault_message`] and the recorder's `/fesd/event` names come from this table.
-    pub const ALL: [(u32, &'static str, &'static str); 10] = [
+    pub const ALL: [(u32, &'static str, &'static str); 11] = [
         (
             Self::SENSOR_STALE,
             "sensor_stale",
@@ -78,6 +81,11 @@ impl FaultFlags {
             "safety.deadman_ticks consecutive failed ticks",
         ),
         (Self::EMERGENCY_STOP, "emergency_stop", "emergency stop"),
+        (
+            Self::GONIOMETER,
+            "goniometer",
+            "goniometer adapter failed (port gone, garbage or restart)",
+        ),
     ];
 
     /// Union of every defined bit.

@@ -6,7 +6,7 @@
 //! give the same outputs. The rules it implements are listed in the module doc of
 //! [`crate::safety`].
 
-use super::approved::ApprovedPw;
+use super::approved::{ApprovedPw, Output};
 use super::channel::{self, Ask, Prev};
 use super::flags::{FaultFlags, SafetyCounters, SafetyEvents as E};
 use super::limits::{Derived, SafetyLimits};
@@ -79,14 +79,23 @@ struct Burst {
     rest_ticks: u64,
 }
 
-/// The supervisor. Build one per session; it holds the limits and its own state.
-#[derive(Debug, Clone)]
+/// The supervisor. One per session; it holds the limits and its own state.
+///
+/// It is not `Clone`: a copy taken before a fault would keep approving after the original
+/// latched.
+///
+/// ```compile_fail
+/// fn fork(s: &fesd::safety::Supervisor) -> fesd::safety::Supervisor {
+///     s.clone()
+/// }
+/// ```
+#[derive(Debug)]
 pub struct Supervisor {
     limits: SafetyLimits,
     d: Derived,
     state: SupervisorState,
     faults: FaultFlags,
-    last: ApprovedPw,
+    last: Output,
     level_us: [f32; MAX_CHANNELS],
     burst: Burst,
     first_tick: Option<u64>,
@@ -115,7 +124,7 @@ impl Supervisor {
             limits,
             state: SupervisorState::Running,
             faults: FaultFlags::default(),
-            last: ApprovedPw::zero(),
+            last: Output::ZERO,
             level_us: [0.0; MAX_CHANNELS],
             burst: Burst::default(),
             first_tick: None,
@@ -154,17 +163,6 @@ impl Supervisor {
     #[must_use]
     pub fn events(&self) -> E {
         self.events
-    }
-
-    /// The last approved command.
-    pub fn last(&self) -> ApprovedPw {
-        self.last
-    }
-
-    /// Length of the burst in progress [s] (short gaps included), 0 when none.
-    #[must_use]
-    pub fn burst_s(&self) -> f64 {
-        self.burst.elapsed_ticks as f64 * self.d.dt_s
     }
 
     /// Ask for a stop; it takes effect on the next `apply`. An emergency stop overrides a
@@ -304,7 +302,7 @@ impl Supervisor {
 
         // 5. The output.
         let blocked = self.faults.any() || sensor_blocks || outside || self.is_finished();
-        let mut out = ApprovedPw::zero();
+        let mut out = Output::ZERO;
         if blocked {
             if asked.any_on && finished_at_start {
                 ev |= E::FAULT_INHIBIT;
@@ -326,7 +324,7 @@ impl Supervisor {
             if on && elapsed_if_on > d.max_burst_ticks && asked.any_on && !ramping {
                 self.faults.0 |= FaultFlags::BURST_TOO_LONG;
                 ev |= E::BURST_LIMIT;
-                out = ApprovedPw::zero();
+                out = Output::ZERO;
                 self.level_us = [0.0; MAX_CHANNELS];
                 self.settle_state();
             }
@@ -347,7 +345,7 @@ impl Supervisor {
         self.counters.count(ev);
         self.events = E(ev);
         self.last = out;
-        out
+        ApprovedPw::stamp(out, tick)
     }
 
     /// Sanitise the request: per configured slot, pulse width and current must be finite and
@@ -398,9 +396,9 @@ impl Supervisor {
         &mut self,
         asked: &Asked,
         ramping: bool,
-        prev: &ApprovedPw,
+        prev: &Output,
         ev: &mut u32,
-    ) -> ApprovedPw {
+    ) -> Output {
         let d = self.d;
         let (prev_pw, prev_cur) = (prev.pw_us(), prev.current_ma());
         let mut pw = [0.0; MAX_CHANNELS];
@@ -436,7 +434,7 @@ impl Supervisor {
         } else {
             0.0
         };
-        ApprovedPw::new(pw, cur, frequency_hz)
+        Output::new(pw, cur, frequency_hz)
     }
 
     /// Advance the burst clock by one tick with output `on` at `frequency_hz`.

@@ -21,7 +21,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::devices::SampleStatus;
+use crate::devices::{SampleStatus, SampleVerdict};
 use crate::rt::TickRecord;
 use crate::safety::{FaultFlags, SafetyEvents};
 
@@ -502,13 +502,16 @@ impl EventDeriver {
             }
         }
         for s in r.samples.as_slice() {
-            let id = match s.status {
-                SampleStatus::Ok => continue,
-                SampleStatus::Rail => C::SamplesRail,
-                SampleStatus::Implausible => C::SamplesImplausible,
-                SampleStatus::Stale => C::SamplesStale,
-                SampleStatus::Gap => C::SamplesGap,
-                SampleStatus::ParseError => C::SamplesParseError,
+            // The conditioning's verdict where it refused a sample the adapter passed, else
+            // the adapter's own status: each bad sample is counted once.
+            let id = match (s.verdict, s.status) {
+                (SampleVerdict::Rail, _) | (_, SampleStatus::Rail) => C::SamplesRail,
+                (SampleVerdict::Implausible | SampleVerdict::Spike, _)
+                | (_, SampleStatus::Implausible) => C::SamplesImplausible,
+                (_, SampleStatus::Stale) => C::SamplesStale,
+                (_, SampleStatus::Gap) => C::SamplesGap,
+                (_, SampleStatus::ParseError) => C::SamplesParseError,
+                (_, SampleStatus::Ok) => continue,
             };
             c[id as usize].value += 1;
         }
@@ -754,7 +757,7 @@ mod tests {
         let mut out = Vec::new();
         let mut r = rec(3, 10_000_000);
         r.samples.push(RawSample {
-            status: SampleStatus::Rail,
+            verdict: SampleVerdict::Rail,
             ..RawSample::default()
         });
         r.operator = OperatorCmd::EmergencyStop;

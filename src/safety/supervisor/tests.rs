@@ -311,8 +311,7 @@ fn ramp_down_takes_the_documented_number_of_ticks() {
     for slew in [5000.0_f64, 4800.0, 4000.0, 3500.0, 3000.0, 7000.0, 1500.0] {
         let step = slew * 0.01;
         let mut h = H::new(&[&format!("safety.pw_slew_us_per_s={slew}")]);
-        h.run(&on(300.0), 100);
-        assert_eq!(h.sup.last().pw_us()[0], 300.0);
+        assert_eq!(h.run(&on(300.0), 100).last(), Some(&300.0));
         h.sup.request_stop(StopKind::Normal);
         let mut n = 0u32;
         while !h.step(&OFF, &KNEE).is_zero() {
@@ -690,7 +689,7 @@ fn every_configured_channel_is_limited_independently() {
     let mut r = on(300.0);
     r.pw_us[1] = 100.0;
     r.current_ma[1] = 30.0;
-    let mut out = ApprovedPw::zero();
+    let mut out = ApprovedPw::zero(0);
     for _ in 0..8 {
         out = h.step(&r, &KNEE);
     }
