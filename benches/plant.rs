@@ -51,7 +51,7 @@ fn report(name: &str, per_item_ns: Vec<f64>) -> f64 {
 
 fn bench_step(plant: &str, disturbances: bool) -> f64 {
     let cfg = config(plant, disturbances);
-    let mut p = AnyPlant::new(&cfg).expect("plant");
+    let mut p = AnyPlant::new(&fesd::session::leg_plan(&cfg)).expect("plant");
     let steps = 20_000u32;
     let mut t_step = 0u64;
     let mut samples = Vec::with_capacity(BATCHES);
@@ -75,7 +75,7 @@ fn bench_step(plant: &str, disturbances: bool) -> f64 {
 fn bench_tick(plant: &str, rate_hz: u32) -> f64 {
     let mut cfg = config(plant, true);
     cfg.leg.noise_deg = 0.2;
-    let mut leg = SimLeg::new(&cfg).expect("leg");
+    let mut leg = SimLeg::new(&fesd::session::leg_plan(&cfg)).expect("leg");
     let dt = 1.0 / f64::from(rate_hz);
     let ticks = 20 * rate_hz;
     let mut k = 0u64;

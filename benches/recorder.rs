@@ -111,17 +111,20 @@ fn main() {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    let out = fesd::rt::simulate(&cfg, seconds, &mut mem).expect("simulation");
+    let mut plan = fesd::session::SessionPlan::new(&cfg).expect("plan");
+    plan.set_duration_s(seconds).expect("duration");
+    let out = fesd::session::simulate(&plan, &mut mem).expect("simulation");
     let ticks = mem.records.len() as f64;
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("bench.mcap");
     let info = SessionInfo {
-        cfg: &cfg,
+        provenance: &plan.provenance,
         start_unix_ns: 0,
         mode: "simulate",
         goniometer_kind: "sim",
         stimulator_kind: "sim",
         clock: "virtual",
+        sample_rate_hz: f64::from(plan.rate_hz),
     };
     let base = RecorderOptions::from_config(&cfg.telemetry, true).expect("options");
     let settings = [

@@ -60,11 +60,13 @@ fn evaluate(path: &Path, x: &[f64], seed: u64) -> Option<(f64, f64)> {
     ];
     let cfg = Config::load(path, &sets).ok()?;
     let mut sink = VecSink::default();
-    let out = fesd::rt::simulate(&cfg, cfg.session.duration_s, &mut sink).ok()?;
-    if out.state != SupervisorState::Stopped {
+    let plan = fesd::session::SessionPlan::new(&cfg).ok()?;
+    let out = fesd::session::simulate(&plan, &mut sink).ok()?;
+    if out.state() != SupervisorState::Stopped {
         return None;
     }
-    let t0 = 3.0 * fesd::control::natural_swing(&cfg).ok()?.period_s + 2.0;
+    let leg = fesd::session::leg_plan(&cfg);
+    let t0 = 3.0 * fesd::session::natural_swing(&cfg, &leg).ok()?.period_s + 2.0;
     let (mut energy, mut sq, mut n) = (0.0, 0.0, 0.0);
     for r in &sink.records {
         let t = r.t_ns as f64 * 1e-9;

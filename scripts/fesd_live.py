@@ -49,7 +49,7 @@ EVENT_SESSION_END = 8
 SUPERVISOR_STATES = ["running", "ramping-down", "stopped", "faulted", "emergency-stopped"]
 CONTROLLER_PHASES = ["idle", "flexion", "extension", "tracking", "pattern", "done"]
 
-# Latched fault bits (FaultFlags in src/safety/supervisor.rs), named as fesd::fault_message
+# Latched fault bits (FaultFlags in src/safety/flags.rs), named as fesd::safety::fault_message
 # names them; tests/monitor_python.rs checks this table against Rust.
 FAULT_NAMES = {
     1 << 0: "sensor stale (no valid sample within safety.sensor_timeout_ms)",
@@ -57,11 +57,12 @@ FAULT_NAMES = {
     1 << 2: "knee outside [safety.angle_min_deg, safety.angle_max_deg] while stimulating",
     1 << 3: "continuous stimulation longer than safety.max_burst_s",
     1 << 4: "stimulator error or not answering",
-    1 << 5: "loop overrun streak (rt.overrun_fault_streak)",
+    1 << 5: "loop stalled (no tick completed within rt.stall_fault_ms)",
     1 << 6: "rt heartbeat stalled",
     1 << 7: "recording could not be written",
-    1 << 8: "safety.deadman_ticks consecutive failed ticks",
+    1 << 8: "deadman (no fresh sample or no device answer for safety.deadman_ms)",
     1 << 9: "emergency stop",
+    1 << 11: "goniometer adapter failed (port gone, garbage or restart)",
 }
 
 

@@ -5,7 +5,8 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
-    // A panic is a bug; it must still reach the user as one line and exit code 1.
+    // A panic is a bug; it must still reach the user as one line and exit code 1, and the
+    // hook itself must never fail (a closed stderr is ignored, never a second panic).
     std::panic::set_hook(Box::new(|info| {
         let msg = info
             .payload()
@@ -17,18 +18,21 @@ fn main() -> ExitCode {
             .location()
             .map(|l| format!(" at {}:{}", l.file(), l.line()))
             .unwrap_or_default();
-        eprintln!("fesd: internal error{at}: {msg} (this is a bug; please report it)");
+        fesd::cli::tell(&format!(
+            "fesd: internal error{at}: {msg} (this is a bug; please report it)"
+        ));
     }));
     let cli = fesd::cli::Cli::parse();
+    fesd::cli::init_logging(&cli.log_level);
     let code = match std::panic::catch_unwind(move || fesd::cli::run(cli)) {
         Ok(Ok(outcome)) => {
             if let fesd::cli::Outcome::Faulted(msg) = &outcome {
-                eprintln!("fesd: {msg}");
+                fesd::cli::tell(&format!("fesd: {msg}"));
             }
-            outcome.exit_code()
+            fesd::cli::exit_code(&outcome)
         }
         Ok(Err(e)) => {
-            eprintln!("fesd: {e}");
+            fesd::cli::tell(&format!("fesd: {e}"));
             e.exit_code()
         }
         Err(_) => fesd::cli::EXIT_FAULT,

@@ -64,7 +64,7 @@ fn assert_clean_end(rec: &Recording) {
         last.fault_flags,
         0,
         "no fault latched: {}",
-        fesd::fault_message(last.fault_flags)
+        fesd::safety::fault_message(last.fault_flags)
     );
 }
 
@@ -173,7 +173,7 @@ fn energy_and_rms(rec: &Recording) -> (f64, f64) {
     let cfg = rec
         .effective_config(Path::new("."), &[])
         .expect("config of the recording");
-    let tn = fesd::control::natural_swing(&cfg)
+    let tn = fesd::session::natural_swing(&cfg, &fesd::session::leg_plan(&cfg))
         .expect("natural swing")
         .period_s;
     let (t0, t1) = (3.0 * tn + 2.0, cfg.session.duration_s);

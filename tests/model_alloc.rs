@@ -12,6 +12,7 @@ static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
 use fesd::config::Config;
 use fesd::model::analysis::BurstPattern;
 use fesd::model::{AnyPlant, Plant, PlantInput, SimLeg, ThesisPlant};
+use fesd::session::leg_plan;
 
 fn config(plant: &str, fatigue: &str) -> Config {
     let text = format!(
@@ -60,7 +61,7 @@ fn plant_steps_allocate_nothing_with_every_disturbance_on() {
         ("riener", "{ model = \"exponential\" }"),
     ] {
         let cfg = config(plant, fatigue);
-        let mut p = AnyPlant::new(&cfg).expect("plant");
+        let mut p = AnyPlant::new(&leg_plan(&cfg)).expect("plant");
         let mut seen = Seen::default();
         let (n, ()) = counting_alloc::allocations_during(|| {
             for k in 0..60_000u32 {
@@ -93,7 +94,7 @@ fn sim_leg_ticks_allocate_nothing_at_100_hz_and_1_khz() {
         ("thesis", 1000),
     ] {
         let cfg = config(plant, "true");
-        let mut leg = SimLeg::new(&cfg).expect("leg");
+        let mut leg = SimLeg::new(&leg_plan(&cfg)).expect("leg");
         let dt = 1.0 / f64::from(rate_hz);
         let ticks = 30 * rate_hz;
         let mut lost = 0u32;
@@ -116,7 +117,7 @@ fn sim_leg_ticks_allocate_nothing_at_100_hz_and_1_khz() {
 #[test]
 fn swapping_thesis_genes_and_resetting_allocates_nothing() {
     let cfg = config("thesis", "true");
-    let mut p = ThesisPlant::new(&cfg).expect("plant");
+    let mut p = ThesisPlant::new(&leg_plan(&cfg)).expect("plant");
     let base = *p.model();
     let (n, ()) = counting_alloc::allocations_during(|| {
         for i in 0..50u32 {

@@ -5,6 +5,7 @@
 use fesd::config::Config;
 use fesd::model::analysis::BurstPattern;
 use fesd::model::{AnyPlant, Plant, PlantInput, SimLeg};
+use fesd::session::leg_plan;
 use proptest::prelude::*;
 
 fn config(plant: &str, seed: u64) -> Config {
@@ -19,7 +20,7 @@ fn config(plant: &str, seed: u64) -> Config {
 
 /// Every tick's state and reading as bits.
 fn run(cfg: &Config, pattern: BurstPattern, rate_hz: u32, seconds: u32) -> Vec<[u64; 8]> {
-    let mut leg = SimLeg::new(cfg).expect("leg");
+    let mut leg = SimLeg::new(&leg_plan(cfg)).expect("leg");
     let dt = 1.0 / f64::from(rate_hz);
     (0..seconds * rate_hz)
         .map(|k| {
@@ -66,7 +67,7 @@ fn repeat_runs_are_bit_identical_for_both_plants() {
 #[test]
 fn reset_replays_the_plant_bit_for_bit() {
     let cfg = config("riener", 3);
-    let mut p = AnyPlant::new(&cfg).expect("plant");
+    let mut p = AnyPlant::new(&leg_plan(&cfg)).expect("plant");
     let q0 = p.output().q_rad;
     let trace = |p: &mut AnyPlant| -> Vec<u64> {
         (0..20_000u32)
@@ -123,7 +124,7 @@ proptest! {
     ) {
         let cfg = config(plant, 11);
         let go = || {
-            let mut leg = SimLeg::new(&cfg).expect("leg");
+            let mut leg = SimLeg::new(&leg_plan(&cfg)).expect("leg");
             let dt = 1.0 / f64::from(rate);
             let mut out = Vec::new();
             for (i, &pw) in pws.iter().cycle().take(500).enumerate() {

@@ -10,6 +10,7 @@ use fesd::config::Config;
 use fesd::fuzzy::{AndMethod, Fis, FisBuilder, FisScratch, WeightedDefuzz};
 use fesd::model::ThesisModel;
 use fesd::model::grid_fis::{GridFis, Partition};
+use fesd::session::leg_plan;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 
@@ -88,7 +89,7 @@ fn thesis_plant_rule_bases_match_the_general_engine() {
         &[],
     )
     .expect("cfg");
-    let model = ThesisModel::from_config(&cfg).expect("thesis model");
+    let model = ThesisModel::from_plan(&leg_plan(&cfg)).expect("thesis model");
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let passive = compare(&model.passive, &mut rng, 5000);
     let active = compare(&model.active.fis, &mut rng, 5000);

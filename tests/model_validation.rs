@@ -20,6 +20,7 @@ use fesd::model::analysis::{
     BurstPattern, DropFigures, PendulumTest, simulate_pendulum_test, steady_angle_deg,
 };
 use fesd::model::{Disturbance, Plant, PlantInput, Pulse, SimLeg};
+use fesd::session::leg_plan;
 
 // ---------------------------------------------------------------------------------------------
 // The independent reference (models.md §2, §9), transcribed from the spec text.
@@ -300,7 +301,7 @@ fn compare(
     duration_s: f64,
     applied: &dyn Fn(f64) -> PlantInput,
 ) -> (f64, f64, f64) {
-    let mut leg = SimLeg::new(cfg).expect("leg");
+    let mut leg = SimLeg::new(&leg_plan(cfg)).expect("leg");
     if !p.pulses.is_empty() {
         let pulses = p
             .pulses
@@ -377,7 +378,7 @@ const TRAJECTORY_TOL_DEG: f64 = 0.05;
 #[test]
 fn production_equilibrium_matches_the_reference_within_1e_6_rad() {
     let cfg = config("");
-    let leg = SimLeg::new(&cfg).expect("leg");
+    let leg = SimLeg::new(&leg_plan(&cfg)).expect("leg");
     let q_prod = leg.plant().passive_equilibrium_rad();
     let q_ref = ref_equilibrium();
     eprintln!(
@@ -535,7 +536,7 @@ fn drop_table(out: &mut String, f: &DropFigures) {
 
 /// Fitness (RF, VA) at `at_s` under `pattern` at 100 Hz ticks from rest.
 fn fitness_at(cfg: &Config, pattern: BurstPattern, at_s: &[f64]) -> Vec<[f64; 2]> {
-    let mut leg = SimLeg::new(cfg).expect("leg");
+    let mut leg = SimLeg::new(&leg_plan(cfg)).expect("leg");
     let mut out = Vec::new();
     let mut k = 0u64;
     for &t_end in at_s {
@@ -561,7 +562,7 @@ fn pw_map(cfg: &Config) -> Vec<(f64, f64)> {
                 frequency_hz: 20.0,
                 current_ma: 40.0,
             };
-            steady_angle_deg(cfg, &u, 10.0).expect("plant")
+            steady_angle_deg(&leg_plan(cfg), &u, 10.0).expect("plant")
         })
         .collect()
 }
@@ -570,7 +571,7 @@ fn pw_map(cfg: &Config) -> Vec<(f64, f64)> {
 fn riener_figures_are_pinned() {
     let mut out = String::from("\n== riener plant (defaults; figures of models.md §11.2) ==\n");
     let cfg = config("");
-    let drop = simulate_pendulum_test(&cfg, &PendulumTest::default()).expect("drop");
+    let drop = simulate_pendulum_test(&leg_plan(&cfg), &PendulumTest::default()).expect("drop");
     let f = &drop.figures;
     let _ = writeln!(
         out,
@@ -581,7 +582,7 @@ fn riener_figures_are_pinned() {
     let _ = writeln!(out, "drop from 3 deg, released at rest (30 s at 1 kHz):");
     drop_table(&mut out, f);
     let spastic = simulate_pendulum_test(
-        &config("fmax_scale = 0.45\nspasticity = true\n"),
+        &leg_plan(&config("fmax_scale = 0.45\nspasticity = true\n")),
         &PendulumTest::default(),
     )
     .expect("drop");
@@ -679,7 +680,7 @@ fn thesis_figures_are_pinned() {
         "\n== thesis plant (prior for 1.75 m / 75 kg, collocated rule bases; models.md §3) ==\n",
     );
     let cfg = config("plant = \"thesis\"\n");
-    let drop = simulate_pendulum_test(&cfg, &PendulumTest::default()).expect("drop");
+    let drop = simulate_pendulum_test(&leg_plan(&cfg), &PendulumTest::default()).expect("drop");
     let f = &drop.figures;
     let _ = writeln!(
         out,
@@ -768,7 +769,7 @@ fn the_demo_release_from_10_deg_swings_visibly_inside_the_plausible_range() {
             "riener" => fesd::config::PlantKind::Riener,
             _ => fesd::config::PlantKind::Thesis,
         };
-        let mut leg = SimLeg::new(&cfg).expect("leg");
+        let mut leg = SimLeg::new(&leg_plan(&cfg)).expect("leg");
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         let (mut v_lo, mut v_hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for _ in 0..2000 {

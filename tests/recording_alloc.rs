@@ -18,13 +18,15 @@ use fesd::telemetry::{McapRecorder, RecordSink, RecorderOptions, SessionInfo};
 fn recorder(dir: &Path, overrides: &[&str]) -> McapRecorder {
     let o: Vec<String> = overrides.iter().map(|s| (*s).to_string()).collect();
     let cfg = Config::from_text(DEMO_TOML, "subject.toml", Path::new("config"), &o).expect("cfg");
+    let plan = fesd::session::SessionPlan::new(&cfg).expect("plan");
     let info = SessionInfo {
-        cfg: &cfg,
+        provenance: &plan.provenance,
         start_unix_ns: 1,
         mode: "simulate",
         goniometer_kind: "sim",
         stimulator_kind: "sim",
         clock: "virtual",
+        sample_rate_hz: f64::from(plan.rate_hz),
     };
     let opts = RecorderOptions::from_config(&cfg.telemetry, true).expect("options");
     McapRecorder::create(&dir.join("a.mcap"), &info, &opts).expect("opens")

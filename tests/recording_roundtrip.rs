@@ -48,13 +48,15 @@ const START_NS: u64 = 1_700_000_000_123_456_789;
 
 /// Simulate `cfg` for `duration_s` into `path`; returns the records written.
 fn record(cfg: &Config, duration_s: f64, path: &Path) -> (Vec<TickRecord>, SessionSummary) {
+    let plan = fesd::session::SessionPlan::new(cfg).expect("plan");
     let info = SessionInfo {
-        cfg,
+        provenance: &plan.provenance,
         start_unix_ns: START_NS,
         mode: "simulate",
         goniometer_kind: "sim",
         stimulator_kind: "sim",
         clock: "virtual",
+        sample_rate_hz: f64::from(plan.rate_hz),
     };
     let opts = RecorderOptions::from_config(&cfg.telemetry, true).expect("options");
     let mut rec = McapRecorder::create(path, &info, &opts).expect("recording opens");
@@ -62,7 +64,9 @@ fn record(cfg: &Config, duration_s: f64, path: &Path) -> (Vec<TickRecord>, Sessi
         mem: VecSink::default(),
         rec: &mut rec,
     };
-    let out = fesd::rt::simulate(cfg, duration_s, &mut tee).expect("simulation runs");
+    let mut plan = plan;
+    plan.set_duration_s(duration_s).expect("duration");
+    let out = fesd::session::simulate(&plan, &mut tee).expect("simulation runs");
     let last_t_ns = tee.mem.records.last().map_or(0, |r| r.t_ns);
     tee.session_event(last_t_ns, "stop", "test over")
         .expect("event");
@@ -485,18 +489,22 @@ fn a_recorder_dropped_without_finish_still_closes_its_file() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("dropped.mcap");
     let cfg = demo(&[]);
+    let plan = fesd::session::SessionPlan::new(&cfg).expect("plan");
     let info = SessionInfo {
-        cfg: &cfg,
+        provenance: &plan.provenance,
         start_unix_ns: START_NS,
         mode: "simulate",
         goniometer_kind: "sim",
         stimulator_kind: "sim",
         clock: "virtual",
+        sample_rate_hz: f64::from(plan.rate_hz),
     };
     let opts = RecorderOptions::from_config(&cfg.telemetry, true).expect("options");
     {
         let mut rec = McapRecorder::create(&path, &info, &opts).expect("opens");
-        fesd::rt::simulate(&cfg, 3.0, &mut rec).expect("runs");
+        let mut plan = plan.clone();
+        plan.set_duration_s(3.0).expect("duration");
+        fesd::session::simulate(&plan, &mut rec).expect("runs");
         // dropped here: no finish
     }
     let r = Recording::open(&path).expect("opens");

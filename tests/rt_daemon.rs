@@ -27,7 +27,7 @@ const STIMULATING: &[&str] = &[
     "--duration",
     "10",
     "--set",
-    "rt.overrun_fault_streak=100",
+    "rt.stall_fault_ms=500",
     "--set",
     "controller.kind=constant",
     "--set",
@@ -142,7 +142,7 @@ fn a_second_sigint_is_an_emergency_stop() {
         "sigint2",
         &[
             "--set",
-            "rt.overrun_fault_streak=100",
+            "rt.stall_fault_ms=500",
             "--set",
             "leg.initial_angle_deg=90",
             "--duration",

@@ -1,5 +1,7 @@
-//! The hard loop in-process, on the simulated leg: no allocation after start-up, deadline and
-//! overrun accounting, stop paths, queue drops, and Stop as the last frame on a panic.
+//! The one loop (`session::drive`) in-process, on the simulated leg, with the rt thread's sink
+//! (`rt::QueueSink`) and inputs (`RtShared`): no allocation after start-up, deadline and
+//! overrun accounting, the time-based stall rule, stop paths, queue drops, and Stop as the
+//! last frame on a panic.
 //!
 //! Each test runs the loop on the calling thread, so the counting allocator (per thread)
 //! sees exactly what the loop allocates.
@@ -20,11 +22,11 @@ use fesd::devices::{
     FrameLog, GonioFault, Goniometer, SampleBuf, StimFault, StimStatus, Stimulator,
 };
 use fesd::rt::{
-    LoopParams, LoopStats, MonotonicClock, Pipeline, RtShared, StopCause, TickQueues, VirtualClock,
-    run_loop,
+    Clock, LoopStats, MonotonicClock, OperatorCmd, Pipeline, QueueSink, RtShared, TickRecord,
+    VirtualClock,
 };
-use fesd::rt::{OperatorCmd, TickRecord};
 use fesd::safety::{ApprovedPw, FaultFlags, SupervisorState};
+use fesd::session::{LoopEnd, SessionPlan, StopCause, drive};
 
 fn config(extra: &[&str]) -> Config {
     let overrides: Vec<String> = extra.iter().map(|s| (*s).to_string()).collect();
@@ -37,19 +39,49 @@ fn config(extra: &[&str]) -> Config {
     .expect("demo configuration with test overrides is valid")
 }
 
-fn sim_pipeline(cfg: &Config) -> Pipeline<SimGoniometer, SimStimulator> {
-    let (g, s) = fesd::devices::sim::pair(cfg).expect("simulated leg builds");
-    let rate = g.sample_rate_hz();
-    let controller = fesd::control::build(cfg).expect("controller builds");
-    Pipeline::new(cfg, g, s, controller, rate).expect("pipeline builds")
+/// The plan of `cfg` for a session of `duration_s` (0 = until stopped).
+fn plan(cfg: &Config, duration_s: f64) -> SessionPlan {
+    let mut plan = SessionPlan::new(cfg).expect("plan");
+    plan.set_duration_s(duration_s).expect("duration");
+    plan
 }
 
-fn params(cfg: &Config, duration_s: f64) -> LoopParams {
-    LoopParams::from_config(
-        cfg,
-        duration_s,
-        cfg.safety.pw_max_us as f32,
-        cfg.safety.pw_slew_us_per_s as f32,
+fn sim_pipeline(plan: &SessionPlan) -> Pipeline<SimGoniometer, SimStimulator> {
+    let (g, s) = fesd::devices::sim::pair(&plan.devices.sim).expect("simulated leg builds");
+    Pipeline::new(&plan.pipeline, g, s, fesd::control::build(&plan.controller))
+}
+
+/// The rt thread's sink over the given queues.
+fn sink(
+    shared: &Arc<RtShared>,
+    recorder: Option<crossbeam_channel::Sender<TickRecord>>,
+    live: Option<crossbeam_channel::Sender<TickRecord>>,
+) -> QueueSink {
+    QueueSink {
+        recorder,
+        live,
+        shared: Arc::clone(shared),
+    }
+}
+
+/// Drive `pipe` on `clock` with the rt thread's inputs and sink.
+fn run<C: Clock, G: Goniometer, S: Stimulator>(
+    clock: &mut C,
+    pipe: &mut Pipeline<G, S>,
+    plan: &SessionPlan,
+    shared: &Arc<RtShared>,
+    sink: &mut QueueSink,
+    stats: &mut LoopStats,
+) -> LoopEnd {
+    let mut inputs: &RtShared = shared;
+    drive(
+        clock,
+        shared.origin_ns(),
+        pipe,
+        &plan.stop,
+        &mut inputs,
+        sink,
+        stats,
     )
 }
 
@@ -63,23 +95,19 @@ const STIMULATING: &[&str] = &[
 
 #[test]
 fn the_loop_allocates_nothing_over_10000_ticks_on_the_virtual_clock() {
-    let cfg = config(STIMULATING);
-    let mut pipe = sim_pipeline(&cfg);
-    let shared = RtShared::new();
+    // 10 000 ticks at 100 Hz = 100 s, then the normal stop's ramp-down.
+    let plan = plan(&config(STIMULATING), 100.0);
+    let mut pipe = sim_pipeline(&plan);
+    let shared = Arc::new(RtShared::new());
     // A small recorder queue that fills up (drops must not allocate either) and a live
     // queue large enough for every tick.
     let (rec_tx, _rec_rx) = bounded::<TickRecord>(64);
     let (live_tx, live_rx) = bounded::<TickRecord>(20_000);
-    let queues = TickQueues {
-        recorder: Some(rec_tx),
-        live: Some(live_tx),
-    };
-    // 10 000 ticks at 100 Hz = 100 s, then the normal stop's ramp-down.
-    let p = params(&cfg, 100.0);
+    let mut sink = sink(&shared, Some(rec_tx), Some(live_tx));
     let mut stats = LoopStats::new();
     let mut clock = VirtualClock::new(1_000_000_000);
     let (allocs, end) = counting_alloc::allocations_during(|| {
-        run_loop(&mut clock, &mut pipe, &shared, &queues, &p, &mut stats)
+        run(&mut clock, &mut pipe, &plan, &shared, &mut sink, &mut stats)
     });
     assert_eq!(allocs, 0, "the loop allocated {allocs} times");
     assert!(stats.ticks >= 10_000, "only {} ticks ran", stats.ticks);
@@ -95,26 +123,25 @@ fn the_loop_allocates_nothing_over_10000_ticks_on_the_virtual_clock() {
 fn the_loop_allocates_nothing_on_the_monotonic_clock_either() {
     // The real sleep path (clock_nanosleep, clock_gettime) at the top rate: 2000 ticks, 1 s.
     // A loaded test machine is not real-time: a stall of tens of milliseconds is ordinary
-    // there, so the overrun streak, the sensor timeout and the deadman are opened to their
+    // there, so the stall limit, the sensor timeout and the deadman are opened to their
     // widest; this test is about allocation on the real clock path, not about timing.
-    let cfg = config(&[
-        "loop.rate_hz=2000",
-        "rt.overrun_fault_streak=1000",
-        "safety.sensor_timeout_ms=500",
-        "safety.deadman_ticks=100",
-    ]);
-    let mut pipe = sim_pipeline(&cfg);
-    let shared = RtShared::new();
+    let plan = plan(
+        &config(&[
+            "loop.rate_hz=2000",
+            "rt.stall_fault_ms=500",
+            "safety.sensor_timeout_ms=500",
+            "safety.deadman_ms=500",
+        ]),
+        1.0,
+    );
+    let mut pipe = sim_pipeline(&plan);
+    let shared = Arc::new(RtShared::new());
     let (live_tx, live_rx) = bounded::<TickRecord>(4_096);
-    let queues = TickQueues {
-        recorder: None,
-        live: Some(live_tx),
-    };
-    let p = params(&cfg, 1.0);
+    let mut sink = sink(&shared, None, Some(live_tx));
     let mut stats = LoopStats::new();
     let mut clock = MonotonicClock;
     let (allocs, end) = counting_alloc::allocations_during(|| {
-        run_loop(&mut clock, &mut pipe, &shared, &queues, &p, &mut stats)
+        run(&mut clock, &mut pipe, &plan, &shared, &mut sink, &mut stats)
     });
     assert_eq!(allocs, 0, "the loop allocated {allocs} times");
     assert_eq!(
@@ -139,21 +166,21 @@ fn late_every_100th_by_2_5_periods(n: u64) -> u64 {
 
 #[test]
 fn a_late_wake_up_is_a_missed_deadline_and_an_overrun_that_skips_whole_periods() {
-    let cfg = config(&[]);
-    let mut pipe = sim_pipeline(&cfg);
-    let shared = RtShared::new();
-    let queues = TickQueues::default();
-    let p = params(&cfg, 10.0);
+    let plan = plan(&config(&[]), 10.0);
+    let mut pipe = sim_pipeline(&plan);
+    let shared = Arc::new(RtShared::new());
+    let mut sink = sink(&shared, None, None);
     let mut stats = LoopStats::new();
     let mut clock = VirtualClock::with_lateness(0, late_every_100th_by_2_5_periods);
-    let end = run_loop(&mut clock, &mut pipe, &shared, &queues, &p, &mut stats);
+    let end = run(&mut clock, &mut pipe, &plan, &shared, &mut sink, &mut stats);
     assert_eq!(end.cause, StopCause::SessionEnd);
     // Wake-ups 50, 150, ... 950 are late: 10 of them in 10 s.
     assert_eq!(stats.missed_deadlines, 10);
     assert_eq!(stats.overruns, 10);
     // 25 ms late from a 10 ms grid: the deadlines at +10 and +20 ms are skipped.
     assert_eq!(stats.skipped_periods, 20);
-    assert_eq!(stats.longest_overrun_streak, 1);
+    // 35 ms without a tick, under the 50 ms stall limit (the sensor timeout): no fault.
+    assert_eq!(stats.longest_stall_ns, 35_000_000);
     assert_eq!(end.fault_flags & FaultFlags::OVERRUN, 0);
     // Skipped periods are not made up for: 1000 periods minus 20 skipped, plus the stop tick.
     assert!((980..=982).contains(&stats.ticks), "{} ticks", stats.ticks);
@@ -164,44 +191,117 @@ fn always_late(_n: u64) -> u64 {
 }
 
 #[test]
-fn a_streak_of_overruns_latches_the_overrun_fault_and_stops() {
-    let cfg = config(&["rt.overrun_fault_streak=3"]);
-    let mut pipe = sim_pipeline(&cfg);
-    let shared = RtShared::new();
-    let p = params(&cfg, 0.0);
+fn overruns_alone_are_no_fault_at_any_rate() {
+    // Every wake-up 15 ms late at 100 Hz: every tick overruns, yet no tick is more than
+    // 25 ms after the last one, under the 50 ms stall limit (a rule in time, not in ticks).
+    let plan = plan(&config(&[]), 2.0);
+    let mut pipe = sim_pipeline(&plan);
+    let shared = Arc::new(RtShared::new());
     let mut stats = LoopStats::new();
     let mut clock = VirtualClock::with_lateness(0, always_late);
-    let end = run_loop(
+    let end = run(
         &mut clock,
         &mut pipe,
+        &plan,
         &shared,
-        &TickQueues::default(),
-        &p,
+        &mut sink(&shared, None, None),
+        &mut stats,
+    );
+    assert_eq!(
+        end.cause,
+        StopCause::SessionEnd,
+        "faults {:#x}",
+        end.fault_flags
+    );
+    assert!(stats.overruns >= 50, "{} overruns", stats.overruns);
+}
+
+fn one_stall_of_60_ms(n: u64) -> u64 {
+    if n == 120 { 60_000_000 } else { 0 }
+}
+
+#[test]
+fn a_stall_longer_than_the_limit_latches_the_fault_and_zeroes_output_on_the_next_tick() {
+    // A stimulating session; wake-up 120 comes 60 ms late, over rt.stall_fault_ms = 50.
+    let plan = plan(
+        &config(&["controller.kind=constant", "controller.pw_us=150"]),
+        5.0,
+    );
+    let mut pipe = sim_pipeline(&plan);
+    let shared = Arc::new(RtShared::new());
+    let (tx, rx) = bounded::<TickRecord>(10_000);
+    let mut stats = LoopStats::new();
+    let mut clock = VirtualClock::with_lateness(0, one_stall_of_60_ms);
+    let end = run(
+        &mut clock,
+        &mut pipe,
+        &plan,
+        &shared,
+        &mut sink(&shared, None, Some(tx)),
         &mut stats,
     );
     assert_eq!(end.cause, StopCause::Fault);
-    assert_eq!(end.state, SupervisorState::Faulted);
     assert_ne!(end.fault_flags & FaultFlags::OVERRUN, 0);
-    // Three overrunning ticks latch; the fourth tick zeroes output and sends Stop.
-    assert_eq!(stats.ticks, 4);
     assert!(end.stop_sent);
+    let recs: Vec<TickRecord> = rx.try_iter().collect();
+    let before = &recs[119];
+    let after = &recs[120];
+    assert!(before.pw_us[0] > 0.0, "stimulating before the stall");
+    assert_eq!(before.fault_flags, 0);
+    // The first tick after the stall carries the stall as an input and outputs zero.
+    assert_eq!(after.external_faults, FaultFlags::OVERRUN);
+    assert_eq!(after.pw_us, [0.0; 4]);
+    assert_eq!(after.current_ma, [0.0; 4]);
+    assert_eq!(after.t_ns - before.t_ns, 70_000_000);
+    assert_eq!(recs.len(), 121, "the stall's tick is the last");
+}
+
+#[test]
+fn a_stall_under_the_limit_keeps_stimulating() {
+    let plan = plan(
+        &config(&[
+            "controller.kind=constant",
+            "controller.pw_us=150",
+            "rt.stall_fault_ms=80",
+        ]),
+        // Under safety.max_burst_s (2 s) of continuous stimulation.
+        1.5,
+    );
+    let mut pipe = sim_pipeline(&plan);
+    let shared = Arc::new(RtShared::new());
+    let mut stats = LoopStats::new();
+    let mut clock = VirtualClock::with_lateness(0, one_stall_of_60_ms);
+    let end = run(
+        &mut clock,
+        &mut pipe,
+        &plan,
+        &shared,
+        &mut sink(&shared, None, None),
+        &mut stats,
+    );
+    assert_eq!(
+        end.cause,
+        StopCause::SessionEnd,
+        "faults {:#x}",
+        end.fault_flags
+    );
+    assert_eq!(stats.longest_stall_ns, 70_000_000);
 }
 
 #[test]
 fn an_operator_stop_ramps_down_at_the_slew_limit_and_ends_as_operator_stop() {
-    let cfg = config(&[
-        "controller.kind=constant",
-        "controller.pw_us=150",
-        "safety.pw_slew_us_per_s=1000",
-    ]);
-    let mut pipe = sim_pipeline(&cfg);
+    let plan = plan(
+        &config(&[
+            "controller.kind=constant",
+            "controller.pw_us=150",
+            "safety.pw_slew_us_per_s=1000",
+        ]),
+        0.0,
+    );
+    let mut pipe = sim_pipeline(&plan);
     let shared = Arc::new(RtShared::new());
     let (tx, rx) = bounded::<TickRecord>(10_000);
-    let queues = TickQueues {
-        recorder: None,
-        live: Some(tx),
-    };
-    let p = params(&cfg, 0.0);
+    let mut sink = sink(&shared, None, Some(tx));
     let mut stats = LoopStats::new();
     // Stop once the output has settled: the command cell is read at the start of each tick.
     struct StopAfter {
@@ -209,7 +309,7 @@ fn an_operator_stop_ramps_down_at_the_slew_limit_and_ends_as_operator_stop() {
         shared: Arc<RtShared>,
         wakes: u64,
     }
-    impl fesd::rt::Clock for StopAfter {
+    impl Clock for StopAfter {
         fn now_ns(&self) -> u64 {
             self.inner.now_ns()
         }
@@ -229,7 +329,7 @@ fn an_operator_stop_ramps_down_at_the_slew_limit_and_ends_as_operator_stop() {
         shared: Arc::clone(&shared),
         wakes: 0,
     };
-    let end = run_loop(&mut clock, &mut pipe, &shared, &queues, &p, &mut stats);
+    let end = run(&mut clock, &mut pipe, &plan, &shared, &mut sink, &mut stats);
     assert_eq!(end.cause, StopCause::Operator);
     assert_eq!(end.state, SupervisorState::Stopped);
     let recs: Vec<TickRecord> = rx.try_iter().collect();
@@ -240,7 +340,7 @@ fn an_operator_stop_ramps_down_at_the_slew_limit_and_ends_as_operator_stop() {
     assert!(recs[first_stop - 1].pw_us[0] >= 150.0 - 1e-3);
     // 1000 µs/s at 100 Hz: at most 10 µs less per tick, down to the device minimum, below
     // which a pulse is sent as none.
-    let pw_min_us = pipe.supervisor().limits().pw_min_us;
+    let pw_min_us = pipe.limits().pw_min_us();
     let ramp: Vec<f32> = recs[first_stop..].iter().map(|r| r.pw_us[0]).collect();
     for w in ramp.windows(2) {
         let step_ok = w[0] - w[1] <= 10.0 + 1e-3 || (w[1] == 0.0 && w[0] < pw_min_us + 10.0);
@@ -256,19 +356,18 @@ fn an_operator_stop_ramps_down_at_the_slew_limit_and_ends_as_operator_stop() {
 
 #[test]
 fn an_emergency_stop_zeroes_output_on_the_tick_that_sees_it() {
-    let cfg = config(&["controller.kind=constant", "controller.pw_us=150"]);
-    let mut pipe = sim_pipeline(&cfg);
-    let shared = RtShared::new();
+    let plan = plan(
+        &config(&["controller.kind=constant", "controller.pw_us=150"]),
+        0.0,
+    );
+    let mut pipe = sim_pipeline(&plan);
+    let shared = Arc::new(RtShared::new());
     let (tx, rx) = bounded::<TickRecord>(10_000);
-    let queues = TickQueues {
-        recorder: None,
-        live: Some(tx),
-    };
-    let p = params(&cfg, 0.0);
+    let mut sink = sink(&shared, None, Some(tx));
     let mut stats = LoopStats::new();
     shared.command(OperatorCmd::EmergencyStop);
     let mut clock = VirtualClock::new(0);
-    let end = run_loop(&mut clock, &mut pipe, &shared, &queues, &p, &mut stats);
+    let end = run(&mut clock, &mut pipe, &plan, &shared, &mut sink, &mut stats);
     assert_eq!(end.cause, StopCause::Emergency);
     assert_eq!(end.state, SupervisorState::EmergencyStopped);
     let recs: Vec<TickRecord> = rx.try_iter().collect();
@@ -327,32 +426,31 @@ impl Stimulator for WatchedStim {
 
 #[test]
 fn a_panic_in_the_loop_still_sends_stop_as_the_last_frame() {
-    let cfg = config(&["controller.kind=constant", "controller.pw_us=150"]);
-    let (g, s) = fesd::devices::sim::pair(&cfg).expect("simulated leg builds");
+    let plan = plan(
+        &config(&["controller.kind=constant", "controller.pw_us=150"]),
+        0.0,
+    );
+    let (g, s) = fesd::devices::sim::pair(&plan.devices.sim).expect("simulated leg builds");
     let stopped_last = Arc::new(AtomicBool::new(false));
-    let controller = fesd::control::build(&cfg).expect("controller builds");
     let mut pipe = Pipeline::new(
-        &cfg,
+        &plan.pipeline,
         PanickingGonio { inner: g, polls: 0 },
         WatchedStim {
             inner: s,
             stopped_last: Arc::clone(&stopped_last),
         },
-        controller,
-        100.0,
-    )
-    .expect("pipeline builds");
-    let shared = RtShared::new();
-    let p = params(&cfg, 0.0);
+        fesd::control::build(&plan.controller),
+    );
+    let shared = Arc::new(RtShared::new());
     let mut stats = LoopStats::new();
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut clock = VirtualClock::new(0);
-        run_loop(
+        run(
             &mut clock,
             &mut pipe,
+            &plan,
             &shared,
-            &TickQueues::default(),
-            &p,
+            &mut sink(&shared, None, None),
             &mut stats,
         )
     }));
@@ -365,19 +463,15 @@ fn a_panic_in_the_loop_still_sends_stop_as_the_last_frame() {
 
 #[test]
 fn the_first_tick_counts_from_the_origin_main_paired_with_the_wall_clock() {
-    let cfg = config(&[]);
-    let mut pipe = sim_pipeline(&cfg);
-    let shared = RtShared::new();
+    let plan = plan(&config(&[]), 0.05);
+    let mut pipe = sim_pipeline(&plan);
+    let shared = Arc::new(RtShared::new());
     shared.set_origin(500, 1);
     let (tx, rx) = bounded::<TickRecord>(1_000);
-    let queues = TickQueues {
-        recorder: Some(tx),
-        live: None,
-    };
-    let p = params(&cfg, 0.05);
+    let mut sink = sink(&shared, Some(tx), None);
     let mut stats = LoopStats::new();
     let mut clock = VirtualClock::new(2_500);
-    let _ = run_loop(&mut clock, &mut pipe, &shared, &queues, &p, &mut stats);
+    let _ = run(&mut clock, &mut pipe, &plan, &shared, &mut sink, &mut stats);
     let recs: Vec<TickRecord> = rx.try_iter().collect();
     assert_eq!(recs[0].t_ns, 2_000);
     assert_eq!(recs[1].t_ns, 2_000 + 10_000_000);

@@ -98,7 +98,7 @@ fn a_sigkilled_daemon_leaves_a_recording_that_replays_to_its_last_chunk() {
             "--set",
             "safety.max_burst_s=10",
             "--set",
-            "rt.overrun_fault_streak=100",
+            "rt.stall_fault_ms=500",
         ],
     );
     let mut watch = StateWatcher::connect(&d.instance, Duration::from_secs(10));

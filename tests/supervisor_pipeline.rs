@@ -1,4 +1,4 @@
-//! The supervisor's limits through the real pipeline: `rt::simulate` on the simulated leg with
+//! The supervisor's limits through the real pipeline: `session::simulate` on the simulated leg with
 //! configurations that trigger each limit, checking the per-tick records (`pw_us`,
 //! `current_ma`, `safety_events`, `fault_flags`, `supervisor_state`) and the outcome.
 //!
@@ -11,10 +11,10 @@ use std::path::Path;
 
 use fesd::config::Config;
 use fesd::control::{ControlInput, Controller, KneeState, PwRequest};
-use fesd::devices::{Goniometer, sim};
-use fesd::rt::{OperatorCmd, TickRecord};
-use fesd::rt::{Pipeline, SimulateOutcome, simulate};
-use fesd::safety::{FaultFlags, SafetyEvents as E, SupervisorState};
+use fesd::devices::sim;
+use fesd::rt::{OperatorCmd, Pipeline, StepInput, TickRecord};
+use fesd::safety::{FaultFlags, SafetyEvents as E, SupervisorState, TickTime};
+use fesd::session::{SessionPlan, SimulateOutcome, simulate};
 use fesd::telemetry::VecSink;
 
 /// The simulated leg hangs at 90° and is weak (fmax_scale 0.2), so that 300 µs extends it to
@@ -32,7 +32,9 @@ fn cfg(overrides: &[&str]) -> Config {
 
 fn sim_run(overrides: &[&str], duration_s: f64) -> (Vec<TickRecord>, SimulateOutcome) {
     let mut sink = VecSink::default();
-    let out = simulate(&cfg(overrides), duration_s, &mut sink).expect("simulation runs");
+    let mut plan = SessionPlan::new(&cfg(overrides)).expect("plan");
+    plan.set_duration_s(duration_s).expect("duration");
+    let out = simulate(&plan, &mut sink).expect("simulation runs");
     (sink.records, out)
 }
 
@@ -70,7 +72,7 @@ fn session_end_ramps_down_at_the_slew_limit_and_completes() {
         Some(SupervisorState::Stopped as u8)
     );
     assert!(recs.last().expect("records").safety_events & E::STOPPED != 0);
-    assert_eq!(out.state, SupervisorState::Stopped);
+    assert_eq!(out.state(), SupervisorState::Stopped);
     assert_eq!(out.summary.fault_flags, 0);
 }
 
@@ -95,7 +97,7 @@ fn charge_cap_lowers_the_pulse_width_in_the_pipeline() {
         recs[50].pw_cmd_us[0], 300.0,
         "the request is recorded unclamped"
     );
-    assert_eq!(out.state, SupervisorState::Stopped);
+    assert_eq!(out.state(), SupervisorState::Stopped);
 }
 
 #[test]
@@ -146,9 +148,9 @@ fn constant_stimulation_longer_than_max_burst_is_cut_and_faults() {
     assert_eq!(recs[cut].fault_flags, FaultFlags::BURST_TOO_LONG);
     assert_eq!(state_of(&recs[cut]), SupervisorState::Faulted as u8);
     assert_eq!(recs.len(), cut + 1, "the session ends on the faulting tick");
-    assert_eq!(out.state, SupervisorState::Faulted);
+    assert_eq!(out.state(), SupervisorState::Faulted);
     assert!((out.summary.stim_time_s - 1.0).abs() < 1e-9);
-    assert!(fesd::fault_message(out.summary.fault_flags).contains("max_burst_s"));
+    assert!(fesd::safety::fault_message(out.summary.fault_flags).contains("max_burst_s"));
 }
 
 #[test]
@@ -170,7 +172,7 @@ fn stim_test_burst_longer_than_max_burst_faults() {
         on_before, 150,
         "exactly max_burst_s of stimulation before the cut"
     );
-    assert_eq!(out.state, SupervisorState::Faulted);
+    assert_eq!(out.state(), SupervisorState::Faulted);
     // The same pattern within the default 2 s completes.
     let (_, out) = sim_run(&["controller.kind=stim-test"], 6.0);
     assert_eq!(out.summary.fault_flags, 0);
@@ -183,7 +185,7 @@ fn sensor_dropouts_longer_than_the_timeout_zero_that_tick_and_fault() {
             "controller.kind=constant",
             "controller.pw_us=200",
             "leg.sensor.dropout_prob=0.7",
-            "safety.deadman_ticks=100", // let the sensor timeout, not the deadman, trip
+            "safety.deadman_ms=500", // let the sensor timeout, not the deadman, trip
         ],
         5.0,
     );
@@ -206,7 +208,7 @@ fn sensor_dropouts_longer_than_the_timeout_zero_that_tick_and_fault() {
         recs.iter()
             .all(|r| r.sensor_age_ms <= 50.0 || pw0(r) == 0.0)
     );
-    assert_eq!(out.state, SupervisorState::Faulted);
+    assert_eq!(out.state(), SupervisorState::Faulted);
 }
 
 #[test]
@@ -218,7 +220,7 @@ fn implausible_sensor_faults_the_session() {
     );
     assert!(recs[0].safety_events & E::SENSOR_IMPLAUSIBLE != 0);
     assert!(recs[0].fault_flags & FaultFlags::SENSOR_FAULT != 0);
-    assert_eq!(out.state, SupervisorState::Faulted);
+    assert_eq!(out.state(), SupervisorState::Faulted);
 }
 
 #[test]
@@ -234,11 +236,13 @@ fn leaving_the_angle_window_while_stimulating_zeroes_that_tick_and_faults() {
         2.0,
     );
     let at = first_event(&recs, E::ANGLE_INHIBIT).expect("left the window");
-    assert!(recs[at].knee_angle_deg < 50.0);
+    // Judged on the measured angle; the low-pass filtered one lags behind it.
+    assert!(recs[at].raw_angle_deg < 50.0);
+    assert!(recs[at - 1].raw_angle_deg >= 50.0);
     assert!(pw0(&recs[at - 1]) > 0.0, "it was stimulating");
     assert_eq!(pw0(&recs[at]), 0.0, "zero on that very tick");
     assert!(recs[at].fault_flags & FaultFlags::ANGLE_LIMIT != 0);
-    assert_eq!(out.state, SupervisorState::Faulted);
+    assert_eq!(out.state(), SupervisorState::Faulted);
 }
 
 #[test]
@@ -255,7 +259,7 @@ fn pendulum_swinging_out_of_the_window_is_inhibited_not_faulted() {
         recs.iter().any(|r| r.safety_events & E::ANGLE_INHIBIT == 0),
         "swings back in"
     );
-    assert_eq!(out.state, SupervisorState::Stopped);
+    assert_eq!(out.state(), SupervisorState::Stopped);
 }
 
 #[test]
@@ -306,9 +310,9 @@ fn pipeline_run(
     ticks: u64,
     cmd_at: Option<(u64, OperatorCmd)>,
 ) -> (Vec<TickRecord>, SupervisorState) {
-    let (gonio, stim) = sim::pair(cfg).expect("simulated leg");
-    let rate = gonio.sample_rate_hz();
-    let mut pipe = Pipeline::new(cfg, gonio, stim, Box::new(Rogue), rate).expect("pipeline");
+    let plan = SessionPlan::new(cfg).expect("plan");
+    let (gonio, stim) = sim::pair(&plan.devices.sim).expect("simulated leg");
+    let mut pipe = Pipeline::new(&plan.pipeline, gonio, stim, Box::new(Rogue));
     let mut recs = Vec::new();
     let mut rec = TickRecord::default();
     for tick in 0..ticks {
@@ -316,7 +320,15 @@ fn pipeline_run(
             Some((at, c)) if at == tick => c,
             _ => OperatorCmd::None,
         };
-        pipe.step(tick, tick * cfg.loop_.period_ns(), cmd, &mut rec);
+        let at = TickTime {
+            tick,
+            t_ns: tick * cfg.loop_.period_ns(),
+        };
+        let input = StepInput {
+            operator: cmd,
+            ..StepInput::default()
+        };
+        pipe.step(at, &input, &mut rec);
         recs.push(rec);
         if pipe.finished() {
             break;

@@ -14,10 +14,11 @@ use std::process::Command;
 
 use fesd::config::Config;
 use fesd::control::{ControlInput, Controller, KneeState, PwRequest};
-use fesd::devices::{Goniometer, sim};
+use fesd::devices::sim;
 use fesd::replay::Recording;
-use fesd::rt::Pipeline;
 use fesd::rt::{OperatorCmd, TickRecord};
+use fesd::rt::{Pipeline, StepInput};
+use fesd::safety::TickTime;
 use fesd::telemetry::{McapRecorder, RecordSink, RecorderOptions, SessionInfo};
 
 /// The leg hangs at 90° and is weak, so that stimulation never leaves the angle window unless a
@@ -186,18 +187,19 @@ fn pipeline_events(
     let dir = tempfile::tempdir().expect("tmp");
     let path = dir.path().join("p.mcap");
     let opts = RecorderOptions::from_config(&cfg.telemetry, true).expect("options");
+    let plan = fesd::session::SessionPlan::new(cfg).expect("plan");
     let info = SessionInfo {
-        cfg,
+        provenance: &plan.provenance,
         start_unix_ns: 0,
         mode: "simulate",
         goniometer_kind: "sim",
         stimulator_kind: "sim",
         clock: "virtual",
+        sample_rate_hz: f64::from(plan.rate_hz),
     };
     let mut recorder = McapRecorder::create(&path, &info, &opts).expect("recorder");
-    let (gonio, stim) = sim::pair(cfg).expect("leg");
-    let rate = gonio.sample_rate_hz();
-    let mut pipe = Pipeline::new(cfg, gonio, stim, controller, rate).expect("pipeline");
+    let (gonio, stim) = sim::pair(&plan.devices.sim).expect("leg");
+    let mut pipe = Pipeline::new(&plan.pipeline, gonio, stim, controller);
     let mut rec = TickRecord::default();
     let mut summary = fesd::telemetry::SessionSummary::new(cfg.loop_.period_s());
     for tick in 0..ticks {
@@ -205,7 +207,15 @@ fn pipeline_events(
             Some((at, c)) if at == tick => c,
             _ => OperatorCmd::None,
         };
-        pipe.step(tick, tick * cfg.loop_.period_ns(), cmd, &mut rec);
+        let at = TickTime {
+            tick,
+            t_ns: tick * cfg.loop_.period_ns(),
+        };
+        let input = StepInput {
+            operator: cmd,
+            ..StepInput::default()
+        };
+        pipe.step(at, &input, &mut rec);
         summary.observe(&rec);
         recorder.write(&rec).expect("write");
         if pipe.finished() {

@@ -1,44 +1,60 @@
-//! `fesd check`: validate the configuration and print the plan. Never stimulates.
+//! `fesd check`: validate the configuration, build the session plan and print it. Never
+//! stimulates.
 
-use super::{AppError, ConfigArgs, Outcome, load_config};
+use super::{AppError, ConfigArgs, load_config, say};
+use crate::session::{Outcome, SessionPlan};
 
 pub(super) fn run(args: &ConfigArgs) -> Result<Outcome, AppError> {
     let cfg = load_config(args, &[])?;
-    let caps = cfg.device_caps().map_err(AppError::Runtime)?;
-    crate::control::build(&cfg).map_err(|e| AppError::Input(e.to_string()))?;
-    println!("configuration {} is valid", cfg.source.name);
-    println!(
+    let plan = SessionPlan::new(&cfg)?;
+    let l = &plan.pipeline.limits;
+    say(&format!("configuration {} is valid", cfg.source.name));
+    say(&format!(
         "subject {}: {} m, {} kg, {:?} leg",
         cfg.subject.id, cfg.subject.height_m, cfg.subject.mass_kg, cfg.subject.side
-    );
-    println!(
-        "loop {} Hz, rt {} (priority {}), session {} s",
-        cfg.loop_.rate_hz,
-        if cfg.rt.required {
+    ));
+    say(&format!(
+        "loop {} Hz, rt {} (priority {}), session {} s, stall fault after {} ms",
+        plan.rate_hz,
+        if plan.rt_required {
             "required"
         } else {
             "best-effort"
         },
-        cfg.rt.priority,
-        cfg.session.duration_s
-    );
-    println!(
+        plan.rt_thread.priority,
+        plan.duration_s(),
+        plan.stop.stall_fault_ns as f64 * 1e-6
+    ));
+    say(&format!(
         "goniometer {}, stimulator {} ({})",
         cfg.goniometer.kind.name(),
         cfg.stimulator.kind.name(),
-        caps.description
-    );
-    println!(
-        "channels {:?} at {} mA, {} Hz; caps: pw {} us, current {} mA, charge {} uC",
+        plan.device_caps.description
+    ));
+    // The caps in force are the supervisor's own, not recomputed here.
+    say(&format!(
+        "channels {:?} at {} mA, {} Hz; caps in force: pw {} us, current {} mA, charge {} uC, slew {} us/s",
         cfg.stimulator.channels,
         cfg.stimulator.current_ma,
         cfg.stimulator.frequency_hz,
-        cfg.safety.pw_max_us.min(f64::from(caps.pw_max_us)),
-        cfg.safety
-            .current_max_ma
-            .min(f64::from(caps.current_max_ma)),
-        cfg.safety.charge_max_uc
-    );
-    println!("controller {}", cfg.controller.kind.name());
+        l.pw_max_us(),
+        l.current_max_ma(),
+        l.charge_max_uc(),
+        l.pw_slew_us_per_s()
+    ));
+    say(&format!(
+        "controller {}; rule bases: {}",
+        plan.controller.name(),
+        match plan.provenance.rule_bases.len() {
+            0 => "none".to_string(),
+            _ => plan
+                .provenance
+                .rule_bases
+                .iter()
+                .map(|r| r.name.clone())
+                .collect::<Vec<_>>()
+                .join(", "),
+        }
+    ));
     Ok(Outcome::Completed)
 }

@@ -6,18 +6,23 @@
 
 mod check;
 mod fis;
+mod log;
 mod monitor;
 mod run;
 mod run_report;
-mod signals;
 mod simulate;
 mod stop;
 
+use std::io::Write as _;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
 use crate::config::{Config, ConfigError};
+pub use crate::session::Outcome;
+use crate::session::{PlanError, RunError, SimulateError};
+use crate::telemetry::RecorderOpenError;
+pub use log::init_logging;
 pub use monitor::MonitorArgs;
 
 /// Exit code: session completed.
@@ -41,6 +46,10 @@ pub struct Cli {
     /// Arguments of the default `run`.
     #[command(flatten)]
     pub run: RunArgs,
+    /// Log level of the messages fesd writes to stderr besides its one-line errors
+    /// (error, warn, info, debug, trace; RUST_LOG overrides it with a filter).
+    #[arg(long, global = true, value_name = "LEVEL", default_value = "info")]
+    pub log_level: String,
 }
 
 /// The subcommands.
@@ -125,19 +134,33 @@ pub struct SimulateArgs {
     pub quiet: bool,
 }
 
-/// An error that ends the command, with the exit code it maps to.
+/// An error that ends the command, with the exit code it maps to. Library rooms report typed
+/// errors (the first variants); the last three are sentences the CLI composes itself about
+/// its own arguments and files.
 #[derive(Debug, thiserror::Error)]
 pub enum AppError {
-    /// Wrong usage (missing argument, bad combination).
-    #[error("{0}")]
-    Usage(String),
-    /// An invalid configuration or input file.
+    /// An invalid configuration.
     #[error("{0}")]
     Config(#[from] ConfigError),
+    /// A configuration that cannot become a session.
+    #[error("{0}")]
+    Plan(#[from] PlanError),
+    /// A real-time session that could not start.
+    #[error("{0}")]
+    Run(#[from] RunError),
+    /// A simulation that could not run.
+    #[error("{0}")]
+    Simulate(#[from] SimulateError),
+    /// A recording that could not be created.
+    #[error("{0}")]
+    Recording(#[from] RecorderOpenError),
+    /// Wrong usage (missing argument, bad combination, unusable output path).
+    #[error("{0}")]
+    Usage(String),
     /// An input file (FIS, recording) is malformed.
     #[error("{0}")]
     Input(String),
-    /// A failure while running (device, recording, fault).
+    /// A failure while running (device, output, iceoryx2).
     #[error("{0}")]
     Runtime(String),
 }
@@ -147,36 +170,38 @@ impl AppError {
     #[must_use]
     pub fn exit_code(&self) -> i32 {
         match self {
-            AppError::Usage(_) | AppError::Config(_) | AppError::Input(_) => EXIT_USAGE,
-            AppError::Runtime(_) => EXIT_FAULT,
+            AppError::Config(_) | AppError::Plan(_) | AppError::Usage(_) | AppError::Input(_) => {
+                EXIT_USAGE
+            }
+            AppError::Run(e) if e.is_usage() => EXIT_USAGE,
+            AppError::Simulate(SimulateError::NoDuration) => EXIT_USAGE,
+            AppError::Recording(RecorderOpenError::Write { .. }) => EXIT_FAULT,
+            AppError::Recording(_) => EXIT_USAGE,
+            AppError::Run(_) | AppError::Simulate(_) | AppError::Runtime(_) => EXIT_FAULT,
         }
     }
 }
 
-/// How a command that ran a session ended.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Outcome {
-    /// Finished normally.
-    Completed,
-    /// A latched fault ended the session; the message says which.
-    Faulted(String),
-    /// The operator stopped it.
-    Stopped,
-    /// Emergency stop.
-    EmergencyStopped,
+/// The exit code of a session's outcome (architecture.md §3).
+#[must_use]
+pub fn exit_code(outcome: &Outcome) -> i32 {
+    match outcome {
+        Outcome::Completed => EXIT_OK,
+        Outcome::Faulted(_) => EXIT_FAULT,
+        Outcome::Stopped => EXIT_STOPPED,
+        Outcome::EmergencyStopped => EXIT_EMERGENCY,
+    }
 }
 
-impl Outcome {
-    /// The exit code of this outcome.
-    #[must_use]
-    pub fn exit_code(&self) -> i32 {
-        match self {
-            Outcome::Completed => EXIT_OK,
-            Outcome::Faulted(_) => EXIT_FAULT,
-            Outcome::Stopped => EXIT_STOPPED,
-            Outcome::EmergencyStopped => EXIT_EMERGENCY,
-        }
-    }
+/// Write `line` to stdout. A closed or broken stdout changes nothing about the session: the
+/// error is ignored (a diagnostic must never panic, issue 11).
+pub fn say(line: &str) {
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
+}
+
+/// Write `line` to stderr, with the same rule as [`say`].
+pub fn tell(line: &str) {
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
 }
 
 /// Load the configuration named by `args`, with `extra` overrides applied after `--set`.
@@ -201,14 +226,6 @@ fn instance_of(service: &str) -> &str {
         .find_map(|suffix| s.strip_suffix(suffix))
         .unwrap_or(s);
     s.trim_end_matches('/')
-}
-
-/// Wall-clock now [ns since the Unix epoch] (0 before 1970, saturating far in the future): the
-/// origin a session pairs with its monotonic time.
-fn unix_now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
 /// Run the parsed command line.

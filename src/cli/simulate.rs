@@ -1,4 +1,5 @@
-//! `fesd simulate`: the configured session on the simulated leg, recorded like a real one.
+//! `fesd simulate`: the configured session on the simulated leg, recorded like a real one
+//! ([`crate::session::simulate()`]).
 //!
 //! The recording goes to `--out FILE` (replaced if it exists: the user named it) or to
 //! `session.record` with `{subject}` and `{time}` expanded (never replaced: a taken name gets a
@@ -6,116 +7,77 @@
 //! directories are created. Exit codes: 2 when the recording cannot be created (a path
 //! problem: nothing ran), 1 when writing fails (disk full, file too large) or a fault latched.
 
-use std::path::Path;
-
-use super::{AppError, Outcome, SimulateArgs, load_config, unix_now_ns};
-use crate::config::Config;
-use crate::fault_message;
-use crate::rt::{SimulateError, SimulateOutcome, simulate};
-use crate::safety::SupervisorState;
-use crate::telemetry::{
-    McapRecorder, NullSink, RecordSink, RecorderOpenError, RecorderOptions, SessionInfo,
+use super::run_report::print_recording;
+use super::{AppError, SimulateArgs, load_config};
+use crate::session::{
+    self, Outcome, RecordTarget, RecordedAs, SessionPlan, SimulateOutcome, open_recorder,
+    outcome_of_state, unix_now_ns,
 };
+use crate::telemetry::{NullSink, RecordSink};
 
 pub(super) fn run(args: &SimulateArgs) -> Result<Outcome, AppError> {
     let cfg = load_config(&args.cfg, &[])?;
-    let duration_s = args.duration.unwrap_or(cfg.session.duration_s);
+    let mut plan = SessionPlan::new(&cfg)?;
+    if let Some(d) = args.duration {
+        plan.set_duration_s(d)?;
+    }
     let start_unix_ns = unix_now_ns();
-    let target = match &args.out {
-        Some(p) => Some((p.clone(), true)),
-        None => cfg
-            .record_path(start_unix_ns / 1_000_000_000)
-            .map(|p| (p, false)),
-    };
-    let Some((path, overwrite)) = target else {
-        let out = simulate(&cfg, duration_s, &mut NullSink).map_err(app_error)?;
+    let Some(target) = RecordTarget::choose(&plan, args.out.clone(), start_unix_ns / 1_000_000_000)
+    else {
+        let out = session::simulate(&plan, &mut NullSink)?;
         print_summary(args, &out, None);
         return Ok(outcome(&out));
     };
-
-    let mut recorder = open_recorder(&cfg, &path, overwrite, start_unix_ns)?;
-    let out = match simulate(&cfg, duration_s, &mut recorder) {
-        Ok(out) => out,
-        Err(e) => {
-            // A session that never produced a tick leaves no recording behind.
-            if recorder.message_counts()[0].1 == 0 {
-                recorder.discard();
-            }
-            return Err(app_error(e));
-        }
+    let how = RecordedAs {
+        mode: "simulate",
+        clock: "virtual",
+        // `simulate` always drives the simulated leg, whatever the configured devices.
+        devices: ("sim", "sim"),
+        sample_rate_hz: plan.devices.sim.sample_rate_hz,
+        start_unix_ns,
     };
-    let last_t_ns = out.summary.ticks.saturating_sub(1) * cfg.loop_.period_ns();
-    recorder
+    let mut recorder = open_recorder(&plan, &target, &how)?;
+    let out = session::simulate(&plan, &mut recorder)?;
+    if out.summary.ticks == 0 {
+        // A session that never produced a tick leaves no recording behind.
+        recorder.discard();
+        return Ok(outcome(&out));
+    }
+    let last_t_ns = out.summary.ticks.saturating_sub(1) * plan.period_ns;
+    let closed = recorder
         .session_event(last_t_ns, "stop", &stop_reason(&out))
-        .and_then(|()| recorder.finish(&out.summary))
-        .map_err(|e| AppError::Runtime(e.to_string()))?;
+        .and_then(|()| recorder.finish(&out.summary));
+    if let (Err(e), None) = (&closed, &out.record_error) {
+        return Ok(Outcome::Faulted(format!(
+            "the session ran, but the recording failed: {e}"
+        )));
+    }
     print_summary(args, &out, Some(recorder.path()));
     Ok(outcome(&out))
 }
 
-fn open_recorder(
-    cfg: &Config,
-    path: &Path,
-    overwrite: bool,
-    start_unix_ns: u64,
-) -> Result<McapRecorder, AppError> {
-    // A path that cannot be used is a usage problem (nothing ran); a failing write is not.
-    let usage = |e: RecorderOpenError| match e {
-        RecorderOpenError::Write { .. } => AppError::Runtime(e.to_string()),
-        _ => AppError::Usage(e.to_string()),
-    };
-    let opts = RecorderOptions::from_config(&cfg.telemetry, overwrite).map_err(usage)?;
-    let info = SessionInfo {
-        cfg,
-        start_unix_ns,
-        mode: "simulate",
-        // `simulate` always drives the simulated leg, whatever the configured devices.
-        goniometer_kind: "sim",
-        stimulator_kind: "sim",
-        clock: "virtual",
-    };
-    McapRecorder::create(path, &info, &opts).map_err(usage)
-}
-
 fn stop_reason(out: &SimulateOutcome) -> String {
-    match out.state {
-        SupervisorState::Faulted => format!(
-            "session stopped by a latched {}",
-            fault_message(out.summary.fault_flags)
-        ),
-        SupervisorState::EmergencyStopped => "session ended by an emergency stop".to_string(),
+    match outcome_of_state(out.state(), out.summary.fault_flags) {
+        Outcome::Faulted(m) => format!("session stopped by a latched {m}"),
+        Outcome::EmergencyStopped => "session ended by an emergency stop".to_string(),
         _ => "simulated duration reached: normal stop".to_string(),
     }
 }
 
-fn print_summary(args: &SimulateArgs, out: &SimulateOutcome, path: Option<&Path>) {
+fn print_summary(args: &SimulateArgs, out: &SimulateOutcome, path: Option<&std::path::Path>) {
     if args.quiet {
         return;
     }
-    println!("{}", out.summary);
-    match path {
-        Some(p) => {
-            let size_mb = std::fs::metadata(p).map_or(f64::NAN, |m| m.len() as f64 / 1e6);
-            println!("recording: {} ({size_mb:.1} MB)", p.display());
-        }
-        None => println!("recording: off (session.record = \"\")"),
-    }
-}
-
-fn app_error(e: SimulateError) -> AppError {
-    match e {
-        SimulateError::Config(c) => AppError::Config(c),
-        SimulateError::NoDuration => AppError::Usage(e.to_string()),
-        // A rule base the controller cannot use is a bad input file, like a bad config.
-        SimulateError::Controller(c) => AppError::Input(c.to_string()),
-        other => AppError::Runtime(other.to_string()),
-    }
+    super::say(&out.summary.to_string());
+    print_recording(path);
 }
 
 fn outcome(out: &SimulateOutcome) -> Outcome {
-    match out.state {
-        SupervisorState::Faulted => Outcome::Faulted(fault_message(out.summary.fault_flags)),
-        SupervisorState::EmergencyStopped => Outcome::EmergencyStopped,
-        _ => Outcome::Completed,
-    }
+    Outcome::of(
+        &out.end,
+        out.record_error
+            .as_ref()
+            .map(ToString::to_string)
+            .as_deref(),
+    )
 }

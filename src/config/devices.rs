@@ -9,6 +9,12 @@ use super::profiles::DeviceCaps;
 /// Number of stimulation channel slots every record carries (`pw_us: float32[4]`): the most
 /// `stimulator.channels` may list.
 pub const MAX_CHANNELS: usize = 4;
+/// Lowest low-pass cut-off fesd accepts for the knee angle [Hz]. The controller sees the
+/// filtered angle; at 5 Hz a 2nd-order Butterworth delays it by about 45 ms (√2/(2π·fc)),
+/// more than a swing controller tolerates (devices.md §4.8 recommends 10–15 Hz). The
+/// supervisor judges the angle window on the unfiltered angle whatever the cut-off. (At loop
+/// rates too slow for a 5 Hz filter, the highest cut-off the rate allows is the only one.)
+pub const FILTER_HZ_MIN: f64 = 5.0;
 
 /// `goniometer.kind`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -192,11 +198,12 @@ impl GoniometerConfig {
         }
         // The Butterworth design needs fc well below Nyquist (bilinear transform with prewarp).
         let nyquist = f64::from(rate_hz) / 2.0;
+        let filter_max_hz = 0.45 * nyquist;
         c.range(
             "goniometer.filter_hz",
             self.filter_hz,
-            1.0,
-            0.45 * nyquist,
+            FILTER_HZ_MIN.min(filter_max_hz),
+            filter_max_hz,
             " Hz",
         );
         c.range(

@@ -41,9 +41,12 @@ pub use leg::{
     VoluntaryParams,
 };
 pub use locate::PathSeg;
-pub use profiles::DeviceCaps;
+pub use profiles::{DeviceCaps, DeviceProfileError};
 pub use safety::SafetyConfig;
-pub use session::{LoopConfig, RtConfig, SessionConfig, Side, SubjectConfig, TelemetryConfig};
+pub use session::{
+    HARD_STALL_FAULT_MAX_MS, LoopConfig, RtConfig, SessionConfig, Side, SubjectConfig,
+    TelemetryConfig,
+};
 
 use locate::{line_col, parse_dotted, render_path, span_of};
 
@@ -171,9 +174,11 @@ impl Config {
 
     /// Stage two: ranges, relations and device caps.
     fn validate(&self) -> Result<(), Failure> {
-        let caps = DeviceCaps::for_kind(self.stimulator.kind).map_err(|message| Failure {
+        let caps = DeviceCaps::for_kind(self.stimulator.kind).map_err(|e| Failure {
             key: "stimulator.kind".to_string(),
-            kind: ConfigErrorKind::Referenced { message },
+            kind: ConfigErrorKind::Referenced {
+                message: e.to_string(),
+            },
         })?;
         let mut c = Checker::new();
         let rate_hz = self.loop_.rate_hz;
@@ -213,11 +218,6 @@ impl Config {
             .check(&mut c, self.safety.pw_max_us, self.safety.max_burst_s);
         self.leg.check(&mut c, &self.stimulator.channels);
         c.finish()
-    }
-
-    /// The device caps of the configured stimulator.
-    pub fn device_caps(&self) -> Result<DeviceCaps, String> {
-        DeviceCaps::for_kind(self.stimulator.kind)
     }
 
     /// `controller.fis` resolved against the configuration file's directory.

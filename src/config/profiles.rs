@@ -12,6 +12,18 @@ use super::devices::StimulatorKind;
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DeviceCaps {
+    /// Seals the type: a `DeviceCaps` exists only as a compiled-in profile
+    /// ([`DeviceCaps::for_kind`]), so limits built from one are never looser than the device.
+    ///
+    /// ```compile_fail
+    /// let caps = fesd::config::DeviceCaps {
+    ///     kind: "sim".into(), description: String::new(), pw_max_us: 10_000.0,
+    ///     pw_min_us: 0.0, current_max_ma: 500.0, current_step_ma: 1.0,
+    ///     frequency_min_hz: 1.0, frequency_max_hz: 1000.0, channels: 8,
+    /// };
+    /// ```
+    #[serde(skip)]
+    sealed: Sealed,
     /// `stimulator.kind` this profile belongs to.
     pub kind: String,
     /// Human-readable device name.
@@ -32,6 +44,22 @@ pub struct DeviceCaps {
     pub channels: u8,
 }
 
+/// The private field that keeps [`DeviceCaps`] from being built outside this module.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct Sealed;
+
+/// A compiled-in device profile that does not parse (a defect of this build).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "the built-in device profile for stimulator.kind = \"{kind}\" is invalid: {reason} (this is a bug)"
+)]
+pub struct DeviceProfileError {
+    /// The stimulator kind.
+    pub kind: &'static str,
+    /// What the TOML parser said.
+    pub reason: String,
+}
+
 const SIM: &str = include_str!("../../hw/profiles/sim.toml");
 const REHASTIM: &str = include_str!("../../hw/profiles/rehastim.toml");
 const REHASTIM2: &str = include_str!("../../hw/profiles/rehastim2.toml");
@@ -42,18 +70,16 @@ impl DeviceCaps {
     ///
     /// The profiles are part of the source tree and checked by a unit test, so a parse failure
     /// here is a build defect, reported as an error rather than a panic all the same.
-    pub fn for_kind(kind: StimulatorKind) -> Result<DeviceCaps, String> {
+    pub fn for_kind(kind: StimulatorKind) -> Result<DeviceCaps, DeviceProfileError> {
         let text = match kind {
             StimulatorKind::Sim => SIM,
             StimulatorKind::Rehastim => REHASTIM,
             StimulatorKind::Rehastim2 => REHASTIM2,
             StimulatorKind::Rehamove3 => REHAMOVE3,
         };
-        toml::from_str(text).map_err(|e| {
-            format!(
-                "built-in device profile for {kind:?} is invalid: {}",
-                e.message()
-            )
+        toml::from_str(text).map_err(|e: toml::de::Error| DeviceProfileError {
+            kind: kind.name(),
+            reason: e.message().to_string(),
         })
     }
 }

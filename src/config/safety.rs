@@ -29,6 +29,16 @@ pub const PLAUSIBLE_ANGLE_MIN_DEG: f64 = -10.0;
 pub const PLAUSIBLE_ANGLE_MAX_DEG: f64 = 130.0;
 /// A deadline a sensor timeout must leave: this many loop periods at least.
 pub const SENSOR_TIMEOUT_MIN_PERIODS: f64 = 2.0;
+/// The deadman must allow at least this many loop periods of unhealthy ticks before it
+/// latches (devices.md §5.2 counts three failed ticks at the default rate; fewer than two
+/// would make a single late tick a fault).
+pub const DEADMAN_MIN_PERIODS: f64 = 2.0;
+/// The deadman's default: three loop periods of unhealthy ticks (devices.md §5.2: "3
+/// consecutive failed ticks"), measured in time.
+pub const DEADMAN_DEFAULT_PERIODS: f64 = 3.0;
+/// Longest deadman time fesd accepts from config [ms]: the deadman is a fast guard, slower
+/// than the sensor timeout's hard cap it would guard nothing.
+pub const HARD_DEADMAN_MAX_MS: f64 = HARD_SENSOR_TIMEOUT_MAX_MS;
 /// Fewest loop ticks a ramp from 0 to `safety.pw_max_us` may take: with fewer, the slew limit
 /// no longer shapes anything and the "ramp" is a step (devices.md §5.3: start from zero output
 /// and ramp up).
@@ -57,8 +67,12 @@ pub struct SafetyConfig {
     pub sensor_timeout_ms: f64,
     /// Longest continuous stimulation [s]; longer latches a fault.
     pub max_burst_s: f64,
-    /// Consecutive failed ticks (no fresh sample, device not answering) that latch a fault.
-    pub deadman_ticks: u32,
+    /// How long the loop may be unhealthy without a break (no fresh sample, the stimulator not
+    /// answering) before the deadman latches a fault [ms]. Measured on the loop's clock, so a
+    /// frozen process faults on its first tick back. Unset: [`DEADMAN_DEFAULT_PERIODS`] loop
+    /// periods.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deadman_ms: Option<f64>,
 }
 
 impl Default for SafetyConfig {
@@ -72,12 +86,20 @@ impl Default for SafetyConfig {
             angle_max_deg: 120.0,
             sensor_timeout_ms: 50.0,
             max_burst_s: 2.0,
-            deadman_ticks: 3,
+            deadman_ms: None,
         }
     }
 }
 
 impl SafetyConfig {
+    /// The deadman time for a loop of `period_s` [ms]: `safety.deadman_ms`, or
+    /// [`DEADMAN_DEFAULT_PERIODS`] periods when unset.
+    #[must_use]
+    pub fn deadman_ms_at(&self, period_s: f64) -> f64 {
+        self.deadman_ms
+            .unwrap_or(DEADMAN_DEFAULT_PERIODS * period_s * 1e3)
+    }
+
     pub(crate) fn check(&self, c: &mut Checker, caps: &DeviceCaps, rate_hz: u32) {
         let cap_name = format!("{} device cap", caps.kind);
         self.check_caps(c, caps, &cap_name);
@@ -106,13 +128,23 @@ impl SafetyConfig {
             " s",
             "fesd hard cap",
         );
-        c.range(
-            "safety.deadman_ticks",
-            f64::from(self.deadman_ticks),
-            1.0,
-            100.0,
-            "",
-        );
+        if let Some(ms) = self.deadman_ms {
+            let min_deadman_ms = DEADMAN_MIN_PERIODS * 1000.0 / f64::from(rate_hz.max(1));
+            c.at_least(
+                "safety.deadman_ms",
+                ms,
+                min_deadman_ms,
+                " ms",
+                "two loop periods",
+            );
+            c.at_most(
+                "safety.deadman_ms",
+                ms,
+                HARD_DEADMAN_MAX_MS,
+                " ms",
+                "fesd hard cap",
+            );
+        }
     }
 
     /// Pulse width, current and charge: within the device, and not below what it delivers.
@@ -345,7 +377,7 @@ mod tests {
         rejected(
             &[
                 "loop.rate_hz=10",
-                "goniometer.filter_hz=2",
+                "goniometer.filter_hz=2.25",
                 "safety.sensor_timeout_ms=250",
             ],
             "safety.pw_slew_us_per_s",
@@ -353,7 +385,7 @@ mod tests {
         );
         load(&[
             "loop.rate_hz=10",
-            "goniometer.filter_hz=2",
+            "goniometer.filter_hz=2.25",
             "safety.sensor_timeout_ms=250",
             "safety.pw_slew_us_per_s=1500",
         ])
@@ -390,7 +422,7 @@ mod tests {
             &[
                 "loop.rate_hz=20",
                 "safety.sensor_timeout_ms=50",
-                "goniometer.filter_hz=4",
+                "goniometer.filter_hz=4.5",
             ],
             "safety.sensor_timeout_ms",
             "at least 100 ms (two loop periods)",
@@ -411,14 +443,15 @@ mod tests {
             "at most 10 s (fesd hard cap)",
         );
         rejected(
-            &["safety.deadman_ticks=0"],
-            "safety.deadman_ticks",
-            "from 1 to 100",
+            &["safety.deadman_ms=10"],
+            "safety.deadman_ms",
+            "at least 20 ms (two loop periods)",
         );
         rejected(
-            &["safety.deadman_ticks=101"],
-            "safety.deadman_ticks",
-            "from 1 to 100",
+            &["safety.deadman_ms=501"],
+            "safety.deadman_ms",
+            "fesd hard cap",
         );
+        rejected(&["rt.stall_fault_ms=0.5"], "rt.stall_fault_ms", "from 1 ms");
     }
 }

@@ -8,6 +8,12 @@ use super::check::Checker;
 pub const RATE_HZ_MIN: u32 = 10;
 /// Loop rates fesd accepts [Hz] (architecture.md §8).
 pub const RATE_HZ_MAX: u32 = 2000;
+/// Shortest stall limit fesd accepts [ms]: below a millisecond ordinary scheduling noise of a
+/// non-RT kernel would end sessions.
+pub const STALL_FAULT_MIN_MS: f64 = 1.0;
+/// Longest stall limit fesd accepts [ms]: the sensor timeout's hard cap; a loop that has not
+/// run for longer has not watched the knee for longer than any sensor check allows.
+pub const HARD_STALL_FAULT_MAX_MS: f64 = super::safety::HARD_SENSOR_TIMEOUT_MAX_MS;
 
 /// Which leg is stimulated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -97,9 +103,18 @@ impl Default for SessionConfig {
 }
 
 impl SessionConfig {
+    /// Longest session [s]: 24 h, longer than any FES session; guards against a unit slip
+    /// (ms for s).
+    pub const MAX_DURATION_S: f64 = 86_400.0;
+
     pub(crate) fn check(&self, c: &mut Checker) {
-        // 24 h: longer than any FES session; guards against a unit slip (ms for s).
-        c.range("session.duration_s", self.duration_s, 0.0, 86_400.0, " s");
+        c.range(
+            "session.duration_s",
+            self.duration_s,
+            0.0,
+            Self::MAX_DURATION_S,
+            " s",
+        );
     }
 }
 
@@ -152,8 +167,12 @@ pub struct RtConfig {
     /// CPU core the rt thread is pinned to; default: the highest-numbered online core.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
-    /// Consecutive overrunning ticks that latch a loop fault.
-    pub overrun_fault_streak: u32,
+    /// The loop latches a fault when it has not completed a tick for longer than this [ms];
+    /// stimulation keeps the last approved command through a shorter stall. Unset: the sensor
+    /// timeout (`safety.sensor_timeout_ms`). A time, not a tick count, so it means the same at
+    /// every loop rate.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stall_fault_ms: Option<f64>,
     /// Hold `/dev/cpu_dma_latency` at 0 while the loop runs.
     pub dma_latency: bool,
     /// Stack the rt thread prefaults and locks [KiB].
@@ -166,7 +185,7 @@ impl Default for RtConfig {
             required: true,
             priority: 80,
             cpu: None,
-            overrun_fault_streak: 3,
+            stall_fault_ms: None,
             dma_latency: true,
             stack_kb: 512,
         }
@@ -176,13 +195,15 @@ impl Default for RtConfig {
 impl RtConfig {
     pub(crate) fn check(&self, c: &mut Checker) {
         c.range("rt.priority", f64::from(self.priority), 1.0, 98.0, "");
-        c.range(
-            "rt.overrun_fault_streak",
-            f64::from(self.overrun_fault_streak),
-            1.0,
-            1000.0,
-            "",
-        );
+        if let Some(ms) = self.stall_fault_ms {
+            c.range(
+                "rt.stall_fault_ms",
+                ms,
+                STALL_FAULT_MIN_MS,
+                HARD_STALL_FAULT_MAX_MS,
+                " ms",
+            );
+        }
         c.range("rt.stack_kb", self.stack_kb as f64, 64.0, 16_384.0, " KiB");
         if let Some(cpu) = self.cpu {
             c.range("rt.cpu", cpu as f64, 0.0, 1023.0, "");

@@ -141,12 +141,12 @@ fn channel_errors_point_at_the_item() {
 #[test]
 fn sensor_timeout_must_cover_two_periods() {
     let e = load(
-        &format!("{MIN}[loop]\nrate_hz = 10\n[goniometer]\nfilter_hz = 2.0\n"),
+        &format!("{MIN}[loop]\nrate_hz = 10\n[goniometer]\nfilter_hz = 2.25\n"),
         &[],
     )
     .expect_err("timeout");
     assert_eq!(e.key.as_deref(), Some("safety.sensor_timeout_ms"), "{e}");
-    load(&format!("{MIN}[loop]\nrate_hz = 10\n[goniometer]\nfilter_hz = 2.0\n[safety]\nsensor_timeout_ms = 250\npw_slew_us_per_s = 1500\n"), &[]).expect("ok");
+    load(&format!("{MIN}[loop]\nrate_hz = 10\n[goniometer]\nfilter_hz = 2.25\n[safety]\nsensor_timeout_ms = 250\npw_slew_us_per_s = 1500\n"), &[]).expect("ok");
 }
 
 #[test]

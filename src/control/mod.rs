@@ -25,7 +25,8 @@ pub use simple::{
 };
 pub use trajectory::{NaturalSwing, TrajectoryController, TrajectoryParams};
 
-use crate::config::MAX_CHANNELS;
+use crate::config::{MAX_CHANNELS, StimTestConfig};
+use crate::fuzzy::Fis;
 
 /// What a controller sees each tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -175,7 +176,7 @@ pub const C2C_DEFAULT_FIS: &str = include_str!("../../config/fis/c2c-default.fis
 /// The built-in trajectory rule base (models.md §7.2), compiled in from `config/fis/`.
 pub const TRAJECTORY_DEFAULT_FIS: &str = include_str!("../../config/fis/trajectory-default.fis");
 
-/// Why a controller could not be built from the configuration.
+/// Why a rule base cannot drive a controller.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControllerBuildError {
     /// The rule base (built-in or `controller.fis`) could not be used.
@@ -192,23 +193,17 @@ pub enum ControllerBuildError {
     },
 }
 
-/// Load the rule base: the user's `controller.fis` or the built-in one; the fallback when no
-/// rule fires is 0 (no stimulation / no change) whatever the file says (models.md §4).
-fn rule_base(
-    cfg: &crate::config::Config,
-    builtin: &str,
-    builtin_name: &str,
+/// Check a parsed rule base for a swinging controller and prepare it: two inputs and one output;
+/// the fallback when no rule fires is 0 (no stimulation / no change) whatever the file says
+/// (models.md §4); `weights` (the trajectory controller's rule weights) replace the file's.
+/// `name` is the file's name for messages.
+pub fn rule_base(
+    fis: Fis,
+    name: &str,
     weights: Option<&[f64]>,
-) -> Result<rules::FisRules, ControllerBuildError> {
+) -> Result<Fis, ControllerBuildError> {
     let rb = |message: String| ControllerBuildError::RuleBase { message };
-    let fis = match cfg.controller_fis_path() {
-        Some(path) => crate::fuzzy::load_path(&path).map_err(|e| rb(e.to_string()))?,
-        None => crate::fuzzy::parse_fis(builtin, builtin_name).map_err(|e| rb(e.to_string()))?,
-    };
-    let name = cfg
-        .controller_fis_path()
-        .map_or_else(|| builtin_name.to_string(), |p| p.display().to_string());
-    rules::FisRules::check_shape(&fis).map_err(|m| rb(format!("{name}: {m}")))?;
+    FisRules::check_shape(&fis).map_err(|m| rb(format!("{name}: {m}")))?;
     let mut fis = fis
         .with_fallback(0, 0.0)
         .map_err(|e| rb(format!("{name}: {e}")))?;
@@ -217,89 +212,75 @@ fn rule_base(
             .with_rule_weights(w)
             .map_err(|e| rb(format!("{name} with controller.trajectory.weights: {e}")))?;
     }
-    Ok(rules::FisRules::new(fis))
+    Ok(fis)
 }
 
-/// θ_rest and T_n for the trajectory reference: from `[controller.trajectory]`, else from a
-/// simulated pendulum test of the configured plant (models.md §7.1, §7.3).
-pub fn natural_swing(cfg: &crate::config::Config) -> Result<NaturalSwing, ControllerBuildError> {
-    let t = &cfg.controller.trajectory;
-    if let (Some(rest_deg), Some(period_s)) = (t.rest_deg, t.period_s) {
-        return Ok(NaturalSwing { rest_deg, period_s });
+/// What a controller is built from: typed parameters and checked rule bases (the session
+/// plan fills it; nothing here reads a file or a configuration).
+#[derive(Debug, Clone)]
+pub enum ControllerPlan {
+    /// `pendulum-test`: release and record, never stimulate.
+    PendulumTest,
+    /// `constant`: `pw_us` on the quadriceps slot.
+    Constant {
+        /// Pulse width [µs].
+        pw_us: f64,
+        /// Channel slot of the quadriceps.
+        slot: usize,
+    },
+    /// `stim-test`: a fixed pulse-width pattern.
+    StimTest {
+        /// `[controller.stim_test]`.
+        test: StimTestConfig,
+        /// Channel slot of the quadriceps.
+        slot: usize,
+    },
+    /// `c2c`: the cycle-to-cycle controller.
+    C2c {
+        /// Its parameters.
+        params: C2cParams,
+        /// Its rule base (checked by [`rule_base`]).
+        rules: Fis,
+    },
+    /// `trajectory`: natural-trajectory tracking.
+    Trajectory {
+        /// Its parameters (θ_rest and T_n resolved).
+        params: TrajectoryParams,
+        /// Its rule base (checked by [`rule_base`], weights applied).
+        rules: Fis,
+    },
+}
+
+impl ControllerPlan {
+    /// The controller's name, as in `controller.kind`.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerPlan::PendulumTest => "pendulum-test",
+            ControllerPlan::Constant { .. } => "constant",
+            ControllerPlan::StimTest { .. } => "stim-test",
+            ControllerPlan::C2c { .. } => "c2c",
+            ControllerPlan::Trajectory { .. } => "trajectory",
+        }
     }
-    let sim = crate::model::analysis::simulate_pendulum_test(
-        cfg,
-        &crate::model::analysis::PendulumTest::default(),
-    )
-    .map_err(|e| ControllerBuildError::NaturalSwing {
-        message: format!("simulated pendulum test failed: {e}"),
-    })?;
-    let period_s = match t.period_s.or(sim.period_s()) {
-        Some(p) => p,
-        None => {
-            return Err(ControllerBuildError::NaturalSwing {
-                message: "the simulated pendulum test shows fewer than two swing cycles"
-                    .to_string(),
-            });
-        }
-    };
-    Ok(NaturalSwing {
-        rest_deg: t.rest_deg.unwrap_or(sim.rest_deg()),
-        period_s,
-    })
 }
 
-/// Build the controller of `cfg`.
-pub fn build(cfg: &crate::config::Config) -> Result<Box<dyn Controller>, ControllerBuildError> {
-    use crate::config::ControllerKind;
-    let slot = cfg.quadriceps_slot();
-    Ok(match cfg.controller.kind {
-        ControllerKind::PendulumTest => Box::new(PendulumTest::new()),
-        ControllerKind::Constant => Box::new(ConstantController::new(cfg.controller.pw_us, slot)),
-        ControllerKind::StimTest => Box::new(StimTest::new(&cfg.controller.stim_test, slot)),
-        ControllerKind::C2c => {
-            let rules = rule_base(
-                cfg,
-                C2C_DEFAULT_FIS,
-                "<built-in config/fis/c2c-default.fis>",
-                None,
-            )?;
-            Box::new(C2cController::new(
-                C2cParams {
-                    target_deg: cfg.controller.target_deg,
-                    burst_pw_us: cfg.controller.burst_pw_us,
-                    frequency_hz: cfg.stimulator.frequency_hz,
-                    slot,
-                    c2c: cfg.controller.c2c.clone(),
-                },
-                Box::new(rules),
-            ))
+/// Build the controller of `plan` (its rule base was checked when the plan was made).
+#[must_use]
+pub fn build(plan: &ControllerPlan) -> Box<dyn Controller> {
+    match plan {
+        ControllerPlan::PendulumTest => Box::new(PendulumTest::new()),
+        ControllerPlan::Constant { pw_us, slot } => {
+            Box::new(ConstantController::new(*pw_us, *slot))
         }
-        ControllerKind::Trajectory => {
-            let t = &cfg.controller.trajectory;
-            let weights: Option<Vec<f64>> = t
-                .weights
-                .as_ref()
-                .map(|w| w.iter().flatten().copied().collect());
-            let rules = rule_base(
-                cfg,
-                TRAJECTORY_DEFAULT_FIS,
-                "<built-in config/fis/trajectory-default.fis>",
-                weights.as_deref(),
-            )?;
-            Box::new(TrajectoryController::new(
-                TrajectoryParams {
-                    swing: natural_swing(cfg)?,
-                    amplitude_deg: t.amplitude_deg,
-                    k_e_per_deg: t.k_e_per_deg,
-                    k_ce_per_dps: t.k_ce_per_dps,
-                    pw_offset_us: t.pw_offset_us,
-                    pw_span_us: t.pw_span_us,
-                    u_min: t.u_min,
-                    slot,
-                },
-                Box::new(rules),
-            ))
-        }
-    })
+        ControllerPlan::StimTest { test, slot } => Box::new(StimTest::new(test, *slot)),
+        ControllerPlan::C2c { params, rules } => Box::new(C2cController::new(
+            params.clone(),
+            Box::new(FisRules::new(rules.clone())),
+        )),
+        ControllerPlan::Trajectory { params, rules } => Box::new(TrajectoryController::new(
+            params.clone(),
+            Box::new(FisRules::new(rules.clone())),
+        )),
+    }
 }

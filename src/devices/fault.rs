@@ -68,6 +68,26 @@ impl StimFault {
         Self::ALL.iter().copied().find(|f| f.code() == code)
     }
 
+    /// The snake_case name recorded and shown for this reason.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            StimFault::ReplyTimeout => "reply_timeout",
+            StimFault::Busy => "busy",
+            StimFault::TransferError => "transfer_error",
+            StimFault::ErrorReply => "error_reply",
+            StimFault::UnexpectedReply => "unexpected_reply",
+            StimFault::StimulationError => "stimulation_error",
+            StimFault::ElectrodeError => "electrode_error",
+            StimFault::DeviceReset => "device_reset",
+            StimFault::NotRunning => "not_running",
+            StimFault::WriteFailed => "write_failed",
+            StimFault::PortGone => "port_gone",
+            StimFault::Garbage => "garbage",
+            StimFault::EmergencySwitch => "emergency_switch",
+        }
+    }
+
     /// A few words for the one-line message ("the stimulator stopped answering").
     #[must_use]
     pub const fn message(self) -> &'static str {
@@ -133,6 +153,18 @@ impl GonioFault {
     #[must_use]
     pub fn from_code(code: u8) -> Option<Self> {
         Self::ALL.iter().copied().find(|f| f.code() == code)
+    }
+
+    /// The snake_case name recorded and shown for this reason.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            GonioFault::PortGone => "port_gone",
+            GonioFault::Garbage => "garbage",
+            GonioFault::Restarted => "restarted",
+            GonioFault::Backlog => "backlog",
+            GonioFault::ClockInconsistent => "clock_inconsistent",
+        }
     }
 
     /// A few words for the one-line message ("the goniometer vanished").

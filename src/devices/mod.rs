@@ -13,10 +13,12 @@
 
 mod conditioning;
 mod fault;
+mod open;
 pub mod sim;
 
 pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SampleVerdict, SensorFaultKind};
 pub use fault::{GonioFault, StimFault};
+pub use open::{AnyGoniometer, AnyStimulator, DeviceOpenError, DevicePlan, open};
 
 use crate::safety::ApprovedPw;
 
@@ -133,24 +135,7 @@ impl SampleBuf {
     }
 }
 
-/// Ground truth of the simulated leg (NaN-free only in simulation).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SimTruth {
-    /// True knee angle [deg].
-    pub angle_deg: f64,
-    /// True knee velocity [deg/s].
-    pub velocity_dps: f64,
-    /// Quadriceps moment [N·m] (≤ 0, extension).
-    pub active_moment_nm: f64,
-    /// Spastic reflex moment [N·m].
-    pub spastic_moment_nm: f64,
-    /// External / voluntary disturbance moment [N·m].
-    pub disturbance_nm: f64,
-    /// Mean muscle fitness in [fit_min, 1].
-    pub fitness: f64,
-    /// Mean muscle activation in [0, 1].
-    pub activation: f64,
-}
+pub use crate::model::SimTruth;
 
 /// A goniometer adapter (ros2_control's `read`). Opening is separate and may block; every
 /// method here is called from the rt thread and must not block, sleep or allocate.

@@ -13,9 +13,8 @@ use super::{
     FrameLog, GonioFault, Goniometer, RawSample, SampleBuf, SampleStatus, SimTruth, StimFault,
     StimStatus, Stimulator,
 };
-use crate::config::Config;
 use crate::config::MAX_CHANNELS;
-use crate::model::{PlantBuildError, PlantInput, SimLeg};
+use crate::model::{LegPlan, PlantBuildError, PlantInput, SimLeg};
 use crate::safety::ApprovedPw;
 
 /// The command the simulated stimulator applies, shared with the simulated leg.
@@ -66,17 +65,28 @@ pub struct SimStimulator {
     link: Arc<SimLink>,
 }
 
-/// Build the simulated leg's goniometer and stimulator pair for `cfg`.
-pub fn pair(cfg: &Config) -> Result<(SimGoniometer, SimStimulator), PlantBuildError> {
+/// What the simulated devices are built from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimPlan {
+    /// The leg.
+    pub leg: LegPlan,
+    /// The channel slot whose stimulation reaches the quadriceps (`leg.quadriceps_channel`).
+    pub quadriceps_slot: usize,
+    /// The simulated adapter samples once per poll, i.e. per tick: the loop rate [Hz].
+    pub sample_rate_hz: f64,
+}
+
+/// Build the simulated leg's goniometer and stimulator pair of `plan`.
+pub fn pair(plan: &SimPlan) -> Result<(SimGoniometer, SimStimulator), PlantBuildError> {
     let link = Arc::new(SimLink::default());
-    let leg = SimLeg::new(cfg)?;
+    let leg = SimLeg::new(&plan.leg)?;
     let gonio = SimGoniometer {
         leg,
         link: Arc::clone(&link),
-        quad_slot: cfg.quadriceps_slot(),
+        quad_slot: plan.quadriceps_slot,
         last_ns: None,
         seq: 0,
-        rate_hz: f64::from(cfg.loop_.rate_hz),
+        rate_hz: plan.sample_rate_hz,
     };
     Ok((gonio, SimStimulator { link }))
 }

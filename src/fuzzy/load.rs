@@ -78,6 +78,15 @@ pub fn parse_as(format: FisFormat, bytes: &[u8], file: &str) -> Result<Fis, FisP
 /// # Errors
 /// The file cannot be read, is too large, or does not parse.
 pub fn load_path(path: &Path) -> Result<Fis, FisLoadError> {
+    load_path_with_bytes(path).map(|(fis, _)| fis)
+}
+
+/// Read and parse the system at `path`, and keep the bytes it was parsed from (a session
+/// records the text of every rule base it used).
+///
+/// # Errors
+/// The file cannot be read, is too large, or does not parse.
+pub fn load_path_with_bytes(path: &Path) -> Result<(Fis, Vec<u8>), FisLoadError> {
     let file = path.display().to_string();
     let io = |e: std::io::Error| FisLoadError::Io {
         file: file.clone(),
@@ -95,7 +104,8 @@ pub fn load_path(path: &Path) -> Result<Fis, FisLoadError> {
             max: MAX_FILE_BYTES,
         });
     }
-    Ok(parse_as(detect_format(path, &bytes), &bytes, &file)?)
+    let fis = parse_as(detect_format(path, &bytes), &bytes, &file)?;
+    Ok((fis, bytes))
 }
 
 #[cfg(test)]

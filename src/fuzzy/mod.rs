@@ -35,7 +35,7 @@ pub use error::{
 };
 pub use eval::{EvalStatus, FisScratch};
 pub use fll::parse_fll;
-pub use load::{FisFormat, detect_format, load_path, parse_as};
+pub use load::{FisFormat, detect_format, load_path, load_path_with_bytes, parse_as};
 pub use matlab::{FisExportError, parse_fis, to_matlab_fis};
 pub use mf::{FLL_MF_NAMES, MATLAB_MF_NAMES, Mf, MfError};
 pub use ops::{

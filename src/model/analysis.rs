@@ -6,8 +6,8 @@
 //! Not on the rt path: these functions allocate their result vectors freely. Angles in
 //! degrees (knee flexion, 0 = full extension), times in seconds from the first sample.
 
+use super::LegPlan;
 use super::{AnyPlant, Disturbance, Plant, PlantBuildError, PlantInput};
-use crate::config::Config;
 
 /// Settling band and oscillation threshold of models.md §11.2 [deg].
 pub const BAND_DEG: f64 = 1.0;
@@ -318,20 +318,20 @@ pub enum PendulumError {
     BadSettings,
 }
 
-/// Run a simulated pendulum test on the plant of `cfg`.
+/// Run a simulated pendulum test on the plant of `plan`.
 pub fn simulate_pendulum_test(
-    cfg: &Config,
+    plan: &LegPlan,
     test: &PendulumTest,
 ) -> Result<PendulumResult, PendulumError> {
     if !(test.duration_s > 0.0 && test.sample_rate_hz > 0.0 && test.release_deg.is_finite()) {
         return Err(PendulumError::BadSettings);
     }
-    let mut plant = AnyPlant::new(cfg)?;
+    let mut plant = AnyPlant::new(plan)?;
     plant.core_mut().set_disturbance(Disturbance::none());
     plant.reset(test.release_deg.to_radians(), 0.0);
     let dt = 1.0 / test.sample_rate_hz;
     let n_samples = (test.duration_s * test.sample_rate_hz).round() as usize + 1;
-    let h_max = cfg.leg.step_ms * 1e-3;
+    let h_max = plan.leg.step_ms * 1e-3;
     let off = PlantInput::default();
     let mut t_s = Vec::with_capacity(n_samples);
     let mut angle_deg = Vec::with_capacity(n_samples);
@@ -399,15 +399,15 @@ impl BurstPattern {
 /// equilibrium (the static PW → angle map of models.md §11.2), and the final speed [deg/s]
 /// that shows whether it is steady. No voluntary pulses.
 pub fn steady_angle_deg(
-    cfg: &Config,
+    plan: &LegPlan,
     u: &PlantInput,
     hold_s: f64,
 ) -> Result<(f64, f64), PlantBuildError> {
-    let mut plant = AnyPlant::new(cfg)?;
+    let mut plant = AnyPlant::new(plan)?;
     plant.core_mut().set_disturbance(Disturbance::none());
     let q_eq = plant.passive_equilibrium_rad();
     plant.reset(q_eq, 0.0);
-    plant.advance(u, hold_s, cfg.leg.step_ms * 1e-3);
+    plant.advance(u, hold_s, plan.leg.step_ms * 1e-3);
     let o = plant.output();
     Ok((o.q_rad.to_degrees(), o.qd_rad_s.to_degrees()))
 }

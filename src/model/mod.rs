@@ -37,8 +37,53 @@ pub use sensor::{SensorReading, SimSensor};
 pub use spasticity::Reflex;
 pub use thesis::{ThesisModel, ThesisPlant};
 
-use crate::config::{Config, PlantKind};
-use crate::devices::SimTruth;
+use crate::config::{Calibration, LegConfig, PlantKind, SubjectConfig};
+
+/// What the simulated leg is built from: the typed sections of a session's configuration
+/// that describe the subject's leg (the session plan fills it; nothing here reads a file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LegPlan {
+    /// `[leg]`: plant, parameters, fatigue, spasticity, sensor chain, seed.
+    pub leg: LegConfig,
+    /// `[subject]`: the anthropometry the plants are scaled to.
+    pub subject: SubjectConfig,
+    /// `stimulator.frequency_hz` [Hz]: the thesis plant's active-model collocation uses it.
+    pub stimulator_frequency_hz: f64,
+    /// `goniometer.calibration`: the simulated sensor inverts it (angle → volts).
+    pub calibration: Calibration,
+}
+
+#[cfg(test)]
+impl LegPlan {
+    /// The leg of a whole configuration, as the session plan builds it (unit tests only).
+    pub(crate) fn of_config(cfg: &crate::config::Config) -> Self {
+        Self {
+            leg: cfg.leg.clone(),
+            subject: cfg.subject.clone(),
+            stimulator_frequency_hz: cfg.stimulator.frequency_hz,
+            calibration: cfg.goniometer.calibration.clone(),
+        }
+    }
+}
+
+/// Ground truth of the simulated leg (what a real session cannot know).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SimTruth {
+    /// True knee angle [deg].
+    pub angle_deg: f64,
+    /// True knee velocity [deg/s].
+    pub velocity_dps: f64,
+    /// Quadriceps moment [N·m] (≤ 0, extension).
+    pub active_moment_nm: f64,
+    /// Spastic reflex moment [N·m].
+    pub spastic_moment_nm: f64,
+    /// External / voluntary disturbance moment [N·m].
+    pub disturbance_nm: f64,
+    /// Mean muscle fitness in [fit_min, 1].
+    pub fitness: f64,
+    /// Mean muscle activation in [0, 1].
+    pub activation: f64,
+}
 
 /// Gravitational acceleration [m/s²] (models.md §2.5).
 pub const GRAVITY_M_S2: f64 = 9.81;
@@ -176,11 +221,11 @@ pub enum AnyPlant {
 }
 
 impl AnyPlant {
-    /// The plant of `cfg.leg.plant`.
-    pub fn new(cfg: &Config) -> Result<Self, PlantBuildError> {
-        Ok(match cfg.leg.plant {
-            PlantKind::Riener => AnyPlant::Riener(RienerPlant::new(cfg)?),
-            PlantKind::Thesis => AnyPlant::Thesis(ThesisPlant::new(cfg)?),
+    /// The plant of `plan.leg.plant`.
+    pub fn new(plan: &LegPlan) -> Result<Self, PlantBuildError> {
+        Ok(match plan.leg.plant {
+            PlantKind::Riener => AnyPlant::Riener(RienerPlant::new(plan)?),
+            PlantKind::Thesis => AnyPlant::Thesis(ThesisPlant::new(plan)?),
         })
     }
 
@@ -291,12 +336,12 @@ pub struct SimLeg {
 }
 
 impl SimLeg {
-    /// Build the leg of `cfg` (`[leg]`, `[subject]`, `[stimulator]`, `goniometer.calibration`).
-    pub fn new(cfg: &Config) -> Result<Self, PlantBuildError> {
+    /// Build the leg of `plan`.
+    pub fn new(plan: &LegPlan) -> Result<Self, PlantBuildError> {
         Ok(Self {
-            plant: AnyPlant::new(cfg)?,
-            sensor: SimSensor::new(cfg),
-            step_max_s: cfg.leg.step_ms * 1e-3,
+            plant: AnyPlant::new(plan)?,
+            sensor: SimSensor::new(plan),
+            step_max_s: plan.leg.step_ms * 1e-3,
             pulses: PulseClock::new(),
         })
     }
@@ -358,14 +403,16 @@ impl SimLeg {
 mod tests {
     use super::*;
 
-    fn cfg(extra: &str) -> Config {
-        Config::from_text(
-            &format!("[subject]\nid = \"t\"\n{extra}"),
-            "t.toml",
-            std::path::Path::new("."),
-            &[],
+    fn cfg(extra: &str) -> LegPlan {
+        LegPlan::of_config(
+            &crate::config::Config::from_text(
+                &format!("[subject]\nid = \"t\"\n{extra}"),
+                "t.toml",
+                std::path::Path::new("."),
+                &[],
+            )
+            .expect("valid"),
         )
-        .expect("valid")
     }
 
     #[test]

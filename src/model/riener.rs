@@ -12,7 +12,9 @@ use super::anthropometry::LumpedSegment;
 use super::core::{Core, Dynamics, Env, Q, QD};
 use super::delay::DelayedInput;
 use super::{GRAVITY_M_S2, Plant, PlantBuildError, PlantInput, PlantOutput, bisect_equilibrium};
-use crate::config::{Config, PlantKind};
+use crate::config::PlantKind;
+
+use super::LegPlan;
 
 /// Fixed hip flexion q_H [rad] (models.md §2.2) `[Schauer1998]`.
 pub const Q_HIP_RAD: f64 = 0.45 * std::f64::consts::PI;
@@ -320,12 +322,12 @@ const T_STIM: usize = 9;
 const N: usize = 10;
 
 impl RienerModel {
-    /// The model of `cfg` (`[leg]`, `[leg.riener]`, `[subject]` when scaled to the subject).
+    /// The model of `plan` (`[leg]`, `[leg.riener]`, `[subject]` when scaled to the subject).
     #[must_use]
-    pub fn from_config(cfg: &Config) -> Self {
-        let r = &cfg.leg.riener;
+    pub fn from_plan(plan: &LegPlan) -> Self {
+        let r = &plan.leg.riener;
         let (mass_kg, l_cog_m, j_cog_kgm2) = if r.scale_to_subject {
-            let l = LumpedSegment::winter(&cfg.subject);
+            let l = LumpedSegment::winter(&plan.subject);
             (l.mass_kg, l.com_m, l.j_cog_kgm2)
         } else {
             (r.mass_kg, r.l_cog_m, r.j_cog_kgm2)
@@ -336,7 +338,7 @@ impl RienerModel {
             j_cog_kgm2,
             recruitment: Recruitment::new(r.d_thr_us, r.d_sat_us, r.k_thr_per_us, r.k_sat_per_us),
             passive: PassiveLaw::default(),
-            fmax_scale: cfg.leg.fmax_scale,
+            fmax_scale: plan.leg.fmax_scale,
             current_ref_ma: r.current_ref_ma,
             delay_s: r.delay_ms * 1e-3,
         }
@@ -435,19 +437,19 @@ pub struct RienerPlant {
 }
 
 impl RienerPlant {
-    /// Build the plant of `cfg`, at `leg.initial_angle_deg` or at its passive equilibrium.
-    pub fn new(cfg: &Config) -> Result<Self, PlantBuildError> {
-        let model = RienerModel::from_config(cfg);
+    /// Build the plant of `plan`, at `leg.initial_angle_deg` or at its passive equilibrium.
+    pub fn new(plan: &LegPlan) -> Result<Self, PlantBuildError> {
+        let model = RienerModel::from_plan(plan);
         let q_eq_rad = model
             .passive_equilibrium_rad()
             .ok_or(PlantBuildError::NoEquilibrium { plant: "riener" })?;
         let mut p = Self {
-            core: Core::new(model.delay_s, cfg.leg.step_ms * 1e-3, &cfg.leg),
+            core: Core::new(model.delay_s, plan.leg.step_ms * 1e-3, &plan.leg),
             model,
             x: [0.0; N],
             q_eq_rad,
         };
-        let q0 = cfg.leg.initial_angle_deg.map_or(q_eq_rad, f64::to_radians);
+        let q0 = plan.leg.initial_angle_deg.map_or(q_eq_rad, f64::to_radians);
         p.reset(q0, 0.0);
         Ok(p)
     }
@@ -540,15 +542,18 @@ impl Plant for RienerPlant {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
 
-    fn cfg() -> Config {
-        Config::from_text(
-            "[subject]\nid = \"t\"\n",
-            "t.toml",
-            std::path::Path::new("."),
-            &[],
+    fn cfg() -> LegPlan {
+        LegPlan::of_config(
+            &Config::from_text(
+                "[subject]\nid = \"t\"\n",
+                "t.toml",
+                std::path::Path::new("."),
+                &[],
+            )
+            .expect("valid"),
         )
-        .expect("valid")
     }
 
     #[test]
@@ -597,7 +602,7 @@ mod tests {
 
     #[test]
     fn extensors_have_negative_arms_and_give_a_negative_moment() {
-        let m = RienerModel::from_config(&cfg());
+        let m = RienerModel::from_plan(&cfg());
         for i in 0..=20 {
             let q = f64::from(i) * 0.1;
             assert!(RF.arm_m(q) < 0.0 && VA.arm_m(q) < 0.0);
@@ -608,7 +613,7 @@ mod tests {
 
     #[test]
     fn default_inertia_is_0_387() {
-        let m = RienerModel::from_config(&cfg());
+        let m = RienerModel::from_plan(&cfg());
         assert!((m.inertia_kgm2() - 0.387).abs() < 5e-4);
     }
 
@@ -623,7 +628,7 @@ mod tests {
 
     #[test]
     fn equilibrium_balances_gravity_and_elasticity() {
-        let m = RienerModel::from_config(&cfg());
+        let m = RienerModel::from_plan(&cfg());
         let q = m.passive_equilibrium_rad().expect("root");
         assert!((m.gravity_nm(q) + m.passive.elastic_nm(q)).abs() < 1e-12);
         assert!((1.45..1.6).contains(&q), "{q}");
@@ -662,7 +667,7 @@ mod tests {
     fn no_current_means_no_stimulation_and_current_ref_scales_the_pulse_width() {
         let mut c = cfg();
         c.leg.riener.current_ref_ma = Some(20.0);
-        let m = RienerModel::from_config(&c);
+        let m = RienerModel::from_plan(&c);
         let u = PlantInput {
             pw_us: 150.0,
             frequency_hz: 20.0,
@@ -681,7 +686,7 @@ mod tests {
     fn scale_to_subject_uses_the_lumped_winter_segment() {
         let mut c = cfg();
         c.leg.riener.scale_to_subject = true;
-        let m = RienerModel::from_config(&c);
+        let m = RienerModel::from_plan(&c);
         let l = LumpedSegment::winter(&c.subject);
         assert_eq!(m.mass_kg, l.mass_kg);
         assert!((m.inertia_kgm2() - l.j_knee_kgm2).abs() / l.j_knee_kgm2 < 2e-3);

@@ -11,8 +11,8 @@
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
+use super::LegPlan;
 use super::rng::{STREAM_SENSOR, leg_rng, uniform01};
-use crate::config::Config;
 
 /// One simulated ADC reading.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,17 +45,17 @@ pub struct SimSensor {
 }
 
 impl SimSensor {
-    /// The sensor of `cfg` (`[leg]`, `[leg.sensor]`, `goniometer.calibration`).
+    /// The sensor of `plan` (`[leg]`, `[leg.sensor]`, `goniometer.calibration`).
     #[must_use]
-    pub fn new(cfg: &Config) -> Self {
-        let s = &cfg.leg.sensor;
+    pub fn new(plan: &LegPlan) -> Self {
+        let s = &plan.leg.sensor;
         Self {
-            rng: leg_rng(cfg.leg.seed, STREAM_SENSOR),
-            noise_deg: cfg.leg.noise_deg,
+            rng: leg_rng(plan.leg.seed, STREAM_SENSOR),
+            noise_deg: plan.leg.noise_deg,
             bias_deg: s.bias_deg,
             gain_error: s.gain_error,
-            gain_deg_per_v: cfg.goniometer.calibration.gain_deg_per_v,
-            offset_deg: cfg.goniometer.calibration.offset_deg,
+            gain_deg_per_v: plan.calibration.gain_deg_per_v,
+            offset_deg: plan.calibration.offset_deg,
             full_scale: f64::from((1u32 << s.adc_bits.min(31)) - 1),
             vref_v: s.vref_v,
             dropout_prob: s.dropout_prob,
@@ -111,14 +111,14 @@ mod tests {
     use super::*;
 
     fn sensor(extra: &str) -> SimSensor {
-        let cfg = Config::from_text(
+        let cfg = crate::config::Config::from_text(
             &format!("[subject]\nid = \"s\"\n[leg]\n{extra}"),
             "s.toml",
             std::path::Path::new("."),
             &[],
         )
         .expect("valid");
-        SimSensor::new(&cfg)
+        SimSensor::new(&LegPlan::of_config(&cfg))
     }
 
     fn degrees(r: &SensorReading) -> f64 {

@@ -27,11 +27,13 @@ use super::fatigue::Fatigue;
 use super::grid_fis::{GridFis, Partition};
 use super::riener::{PassiveLaw, RF, VA, frequency_factor};
 use super::{Plant, PlantBuildError, PlantInput, PlantOutput, bisect_equilibrium};
+use crate::config::PlantKind;
 use crate::config::leg::{
     PASSIVE_ANGLE_CENTRES_DEG, PASSIVE_ANGLE_UNIVERSE_DEG, PASSIVE_VELOCITY_UNIVERSE_DPS,
     THESIS_PW_SAT_US, THESIS_PW_THR_US,
 };
-use crate::config::{Config, PlantKind};
+
+use super::LegPlan;
 
 /// Default passive velocity MF centres [deg/s] (models.md §3.3).
 pub const PASSIVE_VELOCITY_CENTRES_DPS: [f64; 5] = [-400.0, -150.0, 0.0, 150.0, 400.0];
@@ -190,12 +192,12 @@ fn partition<const N: usize>(
 }
 
 impl ThesisModel {
-    /// The model of `cfg`: `[leg.thesis]` where given, else the anthropometric prior of
+    /// The model of `plan`: `[leg.thesis]` where given, else the anthropometric prior of
     /// `[subject]` and the collocation defaults (with `leg.fmax_scale` and
     /// `stimulator.frequency_hz`).
-    pub fn from_config(cfg: &Config) -> Result<Self, PlantBuildError> {
-        let t = &cfg.leg.thesis;
-        let prior = SegmentEstimate::for_subject(&cfg.subject, t.anthropometry);
+    pub fn from_plan(plan: &LegPlan) -> Result<Self, PlantBuildError> {
+        let t = &plan.leg.thesis;
+        let prior = SegmentEstimate::for_subject(&plan.subject, t.anthropometry);
         let j_kgm2 = t.j_kgm2.unwrap_or_else(|| prior.inertia_about_knee_kgm2());
         let g_nm = t.g_nm.unwrap_or_else(|| prior.gravity_moment_nm());
         let g_a_nm = t
@@ -239,8 +241,8 @@ impl ThesisModel {
         let (col_table, col_k_a) = active_collocation(
             &act_c,
             &ang_c,
-            cfg.leg.fmax_scale,
-            cfg.stimulator.frequency_hz,
+            plan.leg.fmax_scale,
+            plan.stimulator_frequency_hz,
         );
         let mut fis = GridFis::new(
             partition(act_c, ACTIVATION_UNIVERSE, "activation centres")?,
@@ -342,19 +344,19 @@ pub struct ThesisPlant {
 }
 
 impl ThesisPlant {
-    /// Build the plant of `cfg`, at `leg.initial_angle_deg` or at its passive equilibrium.
-    pub fn new(cfg: &Config) -> Result<Self, PlantBuildError> {
-        let model = ThesisModel::from_config(cfg)?;
+    /// Build the plant of `plan`, at `leg.initial_angle_deg` or at its passive equilibrium.
+    pub fn new(plan: &LegPlan) -> Result<Self, PlantBuildError> {
+        let model = ThesisModel::from_plan(plan)?;
         let q_eq_rad = model
             .passive_equilibrium_rad()
             .ok_or(PlantBuildError::NoEquilibrium { plant: "thesis" })?;
         let mut p = Self {
-            core: Core::new(model.active.delay_s, cfg.leg.step_ms * 1e-3, &cfg.leg),
+            core: Core::new(model.active.delay_s, plan.leg.step_ms * 1e-3, &plan.leg),
             model,
             x: [0.0; N],
             q_eq_rad,
         };
-        let q0 = cfg.leg.initial_angle_deg.map_or(q_eq_rad, f64::to_radians);
+        let q0 = plan.leg.initial_angle_deg.map_or(q_eq_rad, f64::to_radians);
         p.reset(q0, 0.0);
         Ok(p)
     }
@@ -442,16 +444,19 @@ impl Plant for ThesisPlant {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
     use crate::model::riener::RienerModel;
 
-    fn cfg() -> Config {
-        Config::from_text(
+    fn cfg() -> LegPlan {
+        LegPlan::of_config(
+            &Config::from_text(
             "[subject]\nid = \"t\"\nheight_m = 1.75\nmass_kg = 75.0\n[leg]\nplant = \"thesis\"\n",
             "t.toml",
             std::path::Path::new("."),
             &[],
         )
-        .expect("valid")
+            .expect("valid"),
+        )
     }
 
     /// Classes of the expected sign pattern of models.md §3.3 on the normalised table.
@@ -472,7 +477,7 @@ mod tests {
 
     #[test]
     fn the_default_passive_table_has_the_expected_sign_pattern() {
-        let m = ThesisModel::from_config(&cfg()).expect("model");
+        let m = ThesisModel::from_plan(&cfg()).expect("model");
         let pattern = [
             ["++", "++", "+", "+", "0/+"],
             ["+", "0/+", "0", "0/-", "-"],
@@ -494,7 +499,7 @@ mod tests {
 
     #[test]
     fn the_collocated_passive_model_passes_through_the_riener_moments_at_the_grid() {
-        let m = ThesisModel::from_config(&cfg()).expect("model");
+        let m = ThesisModel::from_plan(&cfg()).expect("model");
         let law = PassiveLaw::default();
         for &c in m.passive.x.centres() {
             for &v in m.passive.y.centres() {
@@ -516,12 +521,12 @@ mod tests {
     #[test]
     fn the_rest_angle_is_preserved_as_the_thesis_equilibrium() {
         let c = cfg();
-        let m = ThesisModel::from_config(&c).expect("model");
+        let m = ThesisModel::from_plan(&c).expect("model");
         let q_eq = m.passive_equilibrium_rad().expect("root");
         assert!((q_eq.to_degrees() - m.rest_deg).abs() < 1e-9);
         // It is the riener elastic law's rest angle under this segment's gravity; with the
         // riener segment's own gravity it is within a fraction of a degree of the riener rest.
-        let r = RienerModel::from_config(&c);
+        let r = RienerModel::from_plan(&c);
         let q_r = r.passive_equilibrium_rad().expect("root").to_degrees();
         assert!((q_r - m.rest_deg).abs() < 1.0, "{q_r} vs {}", m.rest_deg);
         // And the plant left alone stays there.
@@ -535,7 +540,7 @@ mod tests {
     #[test]
     fn the_active_collocation_is_the_riener_moment_at_the_centres_and_linear_in_a() {
         let c = cfg();
-        let m = ThesisModel::from_config(&c).expect("model");
+        let m = ThesisModel::from_plan(&c).expect("model");
         let a = &m.active;
         assert_eq!(a.fis.table[0], [0.0, 0.0, 0.0], "no activation, no moment");
         let peak = a.fis.table.iter().flatten().fold(0.0f64, |x, &y| x.max(y));
@@ -571,7 +576,7 @@ mod tests {
             &[],
         )
         .expect("valid");
-        let m = ThesisModel::from_config(&c).expect("model");
+        let m = ThesisModel::from_plan(&LegPlan::of_config(&c)).expect("model");
         assert_eq!(
             (m.j_kgm2, m.g_nm, m.rest_deg, m.k_p_nm),
             (0.3, 9.0, 85.0, 15.0)
@@ -585,7 +590,7 @@ mod tests {
     #[test]
     fn beyond_the_universe_an_end_stop_resists_and_strong_stimulation_stays_bounded() {
         let c = cfg();
-        let m = ThesisModel::from_config(&c).expect("model");
+        let m = ThesisModel::from_plan(&c).expect("model");
         let edge = (-10.0f64).to_radians();
         let at_edge = m.passive_nm(edge, 0.0);
         assert!((m.passive_nm(edge - 1e-9, 1.0) - m.passive_nm(edge, 1.0)).abs() < 1e-5);

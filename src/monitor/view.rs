@@ -610,7 +610,7 @@ pub fn controller_phase_name(v: u8) -> &'static str {
 }
 
 /// Each latched fault of `flags` in words, one entry per bit, in bit order; the words are
-/// [`crate::safety::FaultFlags::ALL`]'s (the same as [`crate::fault_message`]), bits it does
+/// [`crate::safety::FaultFlags::ALL`]'s (the same as [`crate::safety::fault_message`]), bits it does
 /// not know are named by number.
 #[must_use]
 pub fn fault_names(flags: u32) -> Vec<String> {

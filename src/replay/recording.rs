@@ -19,6 +19,7 @@ use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 
 use crate::config::{Config, ConfigError};
+use crate::telemetry::RuleBaseText;
 use crate::telemetry::cdr::CdrError;
 use crate::telemetry::messages::{
     TOPIC_CYCLE, TOPIC_EVENT, TOPIC_SENSOR_RAW, TOPIC_STATE, TOPIC_STIM_RX, TOPIC_STIM_TX,
@@ -63,6 +64,17 @@ pub enum RecordingOpenError {
         path: PathBuf,
         /// What was found instead.
         reason: String,
+    },
+    /// The recording was written in a layout this fesd does not read.
+    #[error(
+        "{} is a fesd recording of format {found:?}, and this fesd reads {RECORDING_FORMAT} only (format 1 recordings lack the per-tick inputs replay needs; re-record the session with this fesd)",
+        path.display()
+    )]
+    UnknownFormat {
+        /// The file.
+        path: PathBuf,
+        /// Its `format` key.
+        found: String,
     },
     /// The `fesd.session` metadata lacks a key or has a value of the wrong form.
     #[error("the recording {} has unusable session metadata: {key}: {reason}", path.display())]
@@ -126,7 +138,7 @@ impl fmt::Display for RecordingEnd {
 }
 
 /// The `fesd.session` metadata, typed.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SessionMeta {
     /// Recording layout version (`fesd-recording/N`).
     pub format: String,
@@ -160,6 +172,10 @@ pub struct SessionMeta {
     pub seed: u64,
     /// `monotonic` or `virtual`.
     pub clock: String,
+    /// The goniometer sample rate the conditioning was designed for [Hz].
+    pub sample_rate_hz: f64,
+    /// Every rule base the session used.
+    pub rule_bases: Vec<RuleBaseText>,
     /// Every key as stored (including keys this version does not know).
     pub all: BTreeMap<String, String>,
 }
@@ -192,6 +208,12 @@ impl SessionMeta {
                 format!("{format:?} is not a fesd recording format ({RECORDING_FORMAT})"),
             ));
         }
+        if format != RECORDING_FORMAT {
+            return Err(RecordingOpenError::UnknownFormat {
+                path: path.to_path_buf(),
+                found: format,
+            });
+        }
         let overrides_json = get(keys::OVERRIDES)?;
         let overrides: Vec<String> = serde_json::from_str(&overrides_json)
             .map_err(|e| bad(keys::OVERRIDES, format!("not a JSON list of strings ({e})")))?;
@@ -214,9 +236,24 @@ impl SessionMeta {
             plant: get(keys::PLANT)?,
             seed: num(keys::SEED)?,
             clock: get(keys::CLOCK)?,
+            sample_rate_hz: sample_rate(&get(keys::SAMPLE_RATE_HZ)?)
+                .ok_or_else(|| bad(keys::SAMPLE_RATE_HZ, "not a positive rate".to_string()))?,
+            rule_bases: serde_json::from_str(&get(keys::RULE_BASES)?).map_err(|e| {
+                bad(
+                    keys::RULE_BASES,
+                    format!("not a JSON list of rule bases ({e})"),
+                )
+            })?,
             all: m,
         })
     }
+}
+
+/// A positive, finite sample rate [Hz].
+fn sample_rate(text: &str) -> Option<f64> {
+    text.parse::<f64>()
+        .ok()
+        .filter(|r| r.is_finite() && *r > 0.0)
 }
 
 /// An opened recording (see the module doc).

@@ -1,8 +1,12 @@
-//! The per-tick record: everything one tick did, in one `Copy` value (copper's CopperList).
+//! The per-tick record: everything one tick read and did, in one `Copy` value (copper's
+//! CopperList). Which fields are the tick's inputs (what replay feeds back) and which are its
+//! outputs (what replay compares) is listed in [`super::Pipeline`]'s module doc.
 
 use crate::config::MAX_CHANNELS;
 use crate::control::CycleRecord;
 use crate::devices::{FrameLog, SampleBuf};
+
+use super::PolicyStop;
 
 /// An operator command that reached the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -76,8 +80,19 @@ pub struct TickRecord {
     pub controller_phase: u8,
     /// Supervisor state.
     pub supervisor_state: u8,
-    /// Operator command seen on this tick.
+    /// Input: the operator command seen on this tick.
     pub operator: OperatorCmd,
+    /// Input: the loop's own stop request on this tick (session end, ramp-down bound).
+    pub policy_stop: PolicyStop,
+    /// Input: fault bits found outside the step and latched before it (heartbeat, recorder,
+    /// loop stall).
+    pub external_faults: u32,
+    /// Input: the goniometer's error code on this tick (`GonioFault::code`, 0 = none).
+    pub gonio_fault: u8,
+    /// Input: the stimulator answered healthy on this tick.
+    pub stim_healthy: bool,
+    /// Input: the stimulator's fault code on this tick (`StimFault::code`, 0 = none).
+    pub stim_fault: u8,
     /// Overruns so far.
     pub overruns: u32,
     /// Deadlines missed so far (woke later than one period).
@@ -120,6 +135,11 @@ impl Default for TickRecord {
             controller_phase: 0,
             supervisor_state: 0,
             operator: OperatorCmd::None,
+            policy_stop: PolicyStop::None,
+            external_faults: 0,
+            gonio_fault: 0,
+            stim_healthy: true,
+            stim_fault: 0,
             overruns: 0,
             missed_deadlines: 0,
             queue_drops: 0,

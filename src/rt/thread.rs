@@ -1,10 +1,11 @@
 //! The rt thread: its own set-up (signals blocked, pinned, SCHED_FIFO, stack prefaulted), a
-//! report of that set-up to main, the start gate, then [`run_loop`] on the monotonic clock.
+//! report of that set-up to main, the start gate, then the session's loop body.
 //!
 //! Start-up handshake: the thread sends its list of [`RtSetupError`]s once, then waits on the
-//! gate in [`RtShared`]. Main either opens it (the loop starts) or aborts (the device gets its
-//! Stop and the thread returns without running a tick). Everything the loop needs — pipeline,
-//! queues, statistics with their histograms — is built before the gate opens.
+//! gate in [`RtShared`]. Main either opens it (the body runs) or aborts (the body's `abort`
+//! sends the device its Stop and the thread returns without running a tick). Everything the
+//! loop needs is built before the gate opens. What the loop does is the session's (an
+//! [`RtBody`]); this module only owns the thread.
 
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -12,14 +13,8 @@ use std::time::Duration;
 
 use crossbeam_channel::{Receiver, bounded};
 
-use super::TickRecord;
-use crate::devices::{Goniometer, Stimulator};
-
 use super::setup::{STACK_MARGIN_KB, setup_rt_thread};
-use super::{
-    LoopEnd, LoopParams, LoopStats, MonotonicClock, Pipeline, RtSetupError, RtShared, StartGate,
-    TickQueues, run_loop,
-};
+use super::{RtSetupError, RtShared, StartGate};
 
 /// How often the rt thread looks at the start gate while main checks the set-up.
 const GATE_POLL: Duration = Duration::from_millis(1);
@@ -35,16 +30,25 @@ pub struct RtThreadConfig {
     pub stack_kb: usize,
 }
 
+/// What runs on the rt thread once the gate opens.
+pub trait RtBody: Send + 'static {
+    /// What the loop returns.
+    type Output: Send + 'static;
+    /// Run the loop to its end.
+    ///
+    /// IMPORTANT: call [`RtShared::set_finished`] before dropping any telemetry queue sender,
+    /// so that a telemetry thread that sees its queue close also sees the loop finished (main
+    /// relies on it to tell a normal end from a telemetry thread that died).
+    fn run(self, shared: &RtShared) -> Self::Output;
+    /// The gate was aborted: send the device its Stop, run no tick.
+    fn abort(self);
+}
+
 /// What the rt thread returns.
 #[derive(Debug)]
-pub enum RtExit {
+pub enum RtExit<T> {
     /// The loop ran and ended.
-    Ran {
-        /// How it ended.
-        end: LoopEnd,
-        /// What it counted.
-        stats: Box<LoopStats>,
-    },
+    Ran(T),
     /// Main aborted at the gate; the device got its Stop and no tick ran.
     Aborted,
     /// The thread panicked (a bug); the loop's drop guard sent the device's Stop.
@@ -53,12 +57,12 @@ pub enum RtExit {
 
 /// A running rt thread.
 #[derive(Debug)]
-pub struct RtThread {
-    handle: JoinHandle<RtExit>,
+pub struct RtThread<T> {
+    handle: JoinHandle<RtExit<T>>,
     setup: Receiver<Vec<RtSetupError>>,
 }
 
-impl RtThread {
+impl<T> RtThread<T> {
     /// Wait up to `timeout` for the thread's set-up report. `None` when it did not come (the
     /// thread died or hangs in set-up).
     pub fn setup_report(&self, timeout: Duration) -> Option<Vec<RtSetupError>> {
@@ -72,23 +76,17 @@ impl RtThread {
     }
 
     /// Join the thread.
-    pub fn join(self) -> RtExit {
+    pub fn join(self) -> RtExit<T> {
         self.handle.join().unwrap_or(RtExit::Panicked)
     }
 }
 
-/// Spawn the rt thread for `pipe`. The loop starts only when main opens the gate in `shared`.
-pub fn spawn_rt<G, S>(
-    mut pipe: Pipeline<G, S>,
-    params: LoopParams,
+/// Spawn the rt thread for `body`. It runs only when main opens the gate in `shared`.
+pub fn spawn_rt<B: RtBody>(
+    body: B,
     thread: RtThreadConfig,
     shared: Arc<RtShared>,
-    queues: TickQueues,
-) -> std::io::Result<RtThread>
-where
-    G: Goniometer + 'static,
-    S: Stimulator + 'static,
-{
+) -> std::io::Result<RtThread<B::Output>> {
     let (setup_tx, setup_rx) = bounded(1);
     let handle = std::thread::Builder::new()
         .name("fesd-rt".to_string())
@@ -96,28 +94,21 @@ where
         .spawn(move || {
             let errors = setup_rt_thread(thread.priority, thread.cpu, thread.stack_kb);
             let _ = setup_tx.send(errors);
-            let mut stats = Box::new(LoopStats::new());
             loop {
                 match shared.gate() {
                     StartGate::Go => break,
                     StartGate::Abort => {
-                        let mut rec = TickRecord::default();
-                        let _ = pipe.stop_device(0, &mut rec);
+                        body.abort();
                         shared.set_finished();
                         return RtExit::Aborted;
                     }
                     StartGate::Wait => std::thread::sleep(GATE_POLL),
                 }
             }
-            let mut clock = MonotonicClock;
-            let end = run_loop(&mut clock, &mut pipe, &shared, &queues, &params, &mut stats);
-            // IMPORTANT: finished is set before the senders drop, so a telemetry thread that
-            // sees its queue close also sees the loop finished (main relies on it to tell a
-            // normal end from a telemetry thread that died).
+            let out = body.run(&shared);
+            // Idempotent: `run` has set it already (see its doc).
             shared.set_finished();
-            // Dropping the senders tells the telemetry threads that no record follows.
-            drop(queues);
-            RtExit::Ran { end, stats }
+            RtExit::Ran(out)
         })?;
     Ok(RtThread {
         handle,

@@ -182,6 +182,7 @@ mod tests {
             angle_max_deg: 120.0,
             sensor_timeout_ns: 50_000_000,
             max_burst_s: 2.0,
+            deadman_ns: 30_000_000,
             frequency_min_hz: 1.0,
             frequency_max_hz: 100.0,
             dt_s: 0.01,

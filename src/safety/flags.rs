@@ -26,13 +26,15 @@ impl FaultFlags {
     pub const BURST_TOO_LONG: u32 = 1 << 3;
     /// The stimulator reported an error or stopped answering (latched by the pipeline).
     pub const STIMULATOR: u32 = 1 << 4;
-    /// A run of loop overruns (`rt.overrun_fault_streak`).
+    /// The loop stalled: no tick completed for longer than `rt.stall_fault_ms` (latched by
+    /// the loop on its first tick back).
     pub const OVERRUN: u32 = 1 << 5;
     /// The rt heartbeat stalled (seen by the main thread).
     pub const HEARTBEAT: u32 = 1 << 6;
     /// The recorder could not write (clean stop).
     pub const RECORDER: u32 = 1 << 7;
-    /// `safety.deadman_ticks` consecutive failed ticks (latched by the pipeline).
+    /// The loop was unhealthy (no fresh sample, the stimulator not answering) for
+    /// `safety.deadman_ms` without a break.
     pub const DEADMAN: u32 = 1 << 8;
     /// An emergency stop (operator or device e-stop).
     pub const EMERGENCY_STOP: u32 = 1 << 9;
@@ -41,7 +43,7 @@ impl FaultFlags {
     pub const GONIOMETER: u32 = 1 << 11;
 
     /// Every defined bit with its snake_case name and a one-line description, in bit order.
-    /// [`crate::fault_message`] and the recorder's `/fesd/event` names come from this table.
+    /// [`crate::safety::fault_message`] and the recorder's `/fesd/event` names come from this table.
     pub const ALL: [(u32, &'static str, &'static str); 11] = [
         (
             Self::SENSOR_STALE,
@@ -71,14 +73,14 @@ impl FaultFlags {
         (
             Self::OVERRUN,
             "overrun",
-            "loop overrun streak (rt.overrun_fault_streak)",
+            "loop stalled (no tick completed within rt.stall_fault_ms)",
         ),
         (Self::HEARTBEAT, "heartbeat", "rt heartbeat stalled"),
         (Self::RECORDER, "recorder", "recording could not be written"),
         (
             Self::DEADMAN,
             "deadman",
-            "safety.deadman_ticks consecutive failed ticks",
+            "deadman (no fresh sample or no device answer for safety.deadman_ms)",
         ),
         (Self::EMERGENCY_STOP, "emergency_stop", "emergency stop"),
         (
@@ -109,6 +111,27 @@ impl FaultFlags {
     #[must_use]
     pub fn contains(self, mask: u32) -> bool {
         self.0 & mask == mask
+    }
+}
+
+/// One line naming the latched faults in `flags` (`fault_flags` of `/fesd/state`), in bit
+/// order, from [`FaultFlags::ALL`]; bits no version of fesd defines are named by value.
+#[must_use]
+pub fn fault_message(flags: u32) -> String {
+    use FaultFlags as F;
+    let mut names: Vec<String> = F::ALL
+        .iter()
+        .filter(|(bit, _, _)| flags & bit != 0)
+        .map(|(_, _, message)| (*message).to_string())
+        .collect();
+    let unknown = flags & !F::KNOWN;
+    if unknown != 0 {
+        names.push(format!("unknown fault bits {unknown:#x}"));
+    }
+    if names.is_empty() {
+        "no fault".to_string()
+    } else {
+        format!("fault: {}", names.join("; "))
     }
 }
 
@@ -371,6 +394,21 @@ impl SafetyCounters {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fault_message_names_every_bit_in_order() {
+        use FaultFlags as F;
+        assert_eq!(fault_message(0), "no fault");
+        assert_eq!(
+            fault_message(F::SENSOR_STALE | F::BURST_TOO_LONG),
+            "fault: sensor stale (no valid sample within safety.sensor_timeout_ms); \
+             continuous stimulation longer than safety.max_burst_s"
+        );
+        for (bit, _, message) in F::ALL {
+            assert_eq!(fault_message(bit), format!("fault: {message}"));
+        }
+        assert!(fault_message(1 << 31).contains("unknown fault bits 0x80000000"));
+    }
 
     #[test]
     fn every_event_bit_is_distinct_and_has_a_counter() {

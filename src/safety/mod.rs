@@ -87,6 +87,6 @@ mod limits;
 mod supervisor;
 
 pub use approved::ApprovedPw;
-pub use flags::{FaultFlags, SafetyCounters, SafetyEvents};
-pub use limits::{SafetyLimits, SafetyLimitsError};
-pub use supervisor::{Sensed, StopKind, Supervisor, SupervisorState};
+pub use flags::{FaultFlags, SafetyCounters, SafetyEvents, fault_message};
+pub use limits::{LoopFacts, SafetyLimits, SafetyLimitsError};
+pub use supervisor::{Sensed, StopKind, Supervisor, SupervisorState, TickTime};

@@ -43,40 +43,64 @@ pub enum StopKind {
     Emergency,
 }
 
-/// What the supervisor knows about the sensor this tick.
+/// When a tick runs: its index and its time on the loop's clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TickTime {
+    /// Tick index since session start.
+    pub tick: u64,
+    /// Time since session start [ns] (monotonic, or virtual in `simulate` and replay).
+    pub t_ns: u64,
+}
+
+/// What the supervisor knows about the sensor and the devices this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sensed {
-    /// Filtered knee angle [deg] (0 = full extension, positive = flexion); NaN when none.
+    /// Newest valid *measured* knee angle [deg] (calibrated and plausibility-checked, not
+    /// low-pass filtered; 0 = full extension, positive = flexion); NaN when none. The angle
+    /// window is judged on it, so filter lag cannot hide an excursion.
     pub angle_deg: f64,
     /// Age of the newest valid sample at this tick [ns]; `u64::MAX` when there never was one.
     pub sample_age_ns: u64,
     /// The sensor conditioning reported a fault (rail, implausible, spikes) this tick.
     pub sensor_fault: bool,
+    /// The loop is healthy this tick: a fresh sample in hand, the goniometer read without
+    /// error and the stimulator answered its last command. The deadman latches after
+    /// `safety.deadman_ms` without a healthy tick.
+    pub healthy: bool,
 }
 
 impl Sensed {
-    /// A fresh, plausible sample at `angle_deg`.
+    /// A fresh, plausible sample at `angle_deg`, devices healthy.
     #[must_use]
     pub const fn fresh(angle_deg: f64) -> Self {
         Self {
             angle_deg,
             sample_age_ns: 0,
             sensor_fault: false,
+            healthy: true,
         }
     }
 }
 
-/// Continuous-stimulation bookkeeping (see "max_burst_s" in the module doc of `safety`).
+/// Rounding allowance for time limits [ns]: the loop period is a whole number of
+/// nanoseconds, so `n` regular ticks can sum to a few hundred ns more than `n · dt_s`; without
+/// the allowance a 2 s burst at 600 Hz would lose its last tick to rounding. Far below any
+/// period (≥ 500 µs), so it never admits a whole extra tick.
+const TIME_SLACK_NS: u64 = 1_000;
+
+/// Continuous-stimulation bookkeeping (see "max_burst_s" in the module doc of `safety`), on
+/// the loop's clock: a frozen process ends a burst on its first tick back, however few ticks
+/// it ran.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 struct Burst {
     /// A burst is in progress (output on, or off for less than a rest).
     active: bool,
-    /// Ticks since the burst began, short gaps included.
-    elapsed_ticks: u64,
-    /// Consecutive ticks of zero output within the burst.
-    zero_run_ticks: u64,
-    /// Zero-output ticks that end the burst: one pulse period of its frequency.
-    rest_ticks: u64,
+    /// When the burst began [ns].
+    start_ns: u64,
+    /// Since when output has been zero within the burst [ns], if it is.
+    zero_since_ns: Option<u64>,
+    /// Zero output that ends the burst: one pulse period of its frequency [ns].
+    rest_ns: u64,
 }
 
 /// The supervisor. One per session; it holds the limits and its own state.
@@ -89,6 +113,14 @@ struct Burst {
 ///     s.clone()
 /// }
 /// ```
+///
+/// Nor does it hand out an approval outside [`Supervisor::apply`] (there is no `last()`):
+///
+/// ```compile_fail
+/// fn replay(s: &fesd::safety::Supervisor) -> fesd::safety::ApprovedPw {
+///     s.last()
+/// }
+/// ```
 #[derive(Debug)]
 pub struct Supervisor {
     limits: SafetyLimits,
@@ -98,7 +130,8 @@ pub struct Supervisor {
     last: Output,
     level_us: [f32; MAX_CHANNELS],
     burst: Burst,
-    first_tick: Option<u64>,
+    first_t_ns: Option<u64>,
+    unhealthy_since_ns: Option<u64>,
     seen_sample: bool,
     counters: SafetyCounters,
     events: E,
@@ -113,12 +146,20 @@ struct Asked {
 }
 
 impl Supervisor {
-    /// A supervisor enforcing `limits`, starting from zero output.
+    /// A supervisor enforcing `limits`, starting from zero output. Only the session's
+    /// pipeline builds one (`rt::Pipeline::new`), so every approval a stimulator sees comes
+    /// from the one supervisor of its session; code outside the crate cannot make one:
+    ///
+    /// ```compile_fail
+    /// fn second(l: fesd::safety::SafetyLimits) -> fesd::safety::Supervisor {
+    ///     fesd::safety::Supervisor::new(l)
+    /// }
+    /// ```
     ///
     /// Never fails: a limit that is not a usable number allows no output at all (a NaN cap is
-    /// a cap of 0). [`SafetyLimits::from_config`] reports such limits as errors beforehand.
+    /// a cap of 0). [`SafetyLimits::new`] reports such limits as errors beforehand.
     #[must_use]
-    pub fn new(limits: SafetyLimits) -> Self {
+    pub(crate) fn new(limits: SafetyLimits) -> Self {
         Self {
             d: Derived::new(&limits),
             limits,
@@ -127,7 +168,8 @@ impl Supervisor {
             last: Output::ZERO,
             level_us: [0.0; MAX_CHANNELS],
             burst: Burst::default(),
-            first_tick: None,
+            first_t_ns: None,
+            unhealthy_since_ns: None,
             seen_sample: false,
             counters: SafetyCounters::default(),
             events: E::default(),
@@ -205,38 +247,11 @@ impl Supervisor {
 
     /// Turn this tick's request into an approved command (once per tick, in tick order).
     ///
-    /// `tick` is the loop's tick index; it only measures how long the sensor has been silent
-    /// since the session started when no sample ever arrived.
-    ///
-    /// ```
-    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
-    /// use fesd::control::PwRequest;
-    /// use fesd::safety::{SafetyEvents, SafetyLimits, Sensed, Supervisor};
-    /// let cfg = fesd::config::Config::demo()?; // pw cap 300 us, slew 5000 us/s, 100 Hz
-    /// let mut sup = Supervisor::new(SafetyLimits::from_config(&cfg)?);
-    /// let mut req = PwRequest::zero();
-    /// req.pw_us[0] = 10_000.0; // far above every cap
-    /// req.current_ma[0] = 40.0;
-    /// req.frequency_hz = 20.0;
-    /// let knee = Sensed::fresh(60.0);
-    /// let first = sup.apply(&req, &knee, 0);
-    /// assert_eq!(first.pw_us()[0], 50.0); // ramps up from zero at 5000 us/s * 10 ms
-    /// assert!(sup.events().contains(SafetyEvents::PW_CLAMPED | SafetyEvents::SLEW_LIMITED));
-    /// let mut pw = 0.0;
-    /// for tick in 1..100 {
-    ///     pw = sup.apply(&req, &knee, tick).pw_us()[0];
-    /// }
-    /// assert_eq!(pw, 300.0); // the demo's safety.pw_max_us
-    /// // A stale sensor gives zero output on that very tick, and the fault stays latched.
-    /// let stale = Sensed { sample_age_ns: 60_000_000, ..knee };
-    /// assert!(sup.apply(&req, &stale, 100).is_zero());
-    /// assert!(sup.apply(&req, &knee, 101).is_zero());
-    /// assert!(sup.faults().any() && sup.is_finished());
-    /// # Ok(()) }
-    /// ```
-    pub fn apply(&mut self, req: &PwRequest, sensed: &Sensed, tick: u64) -> ApprovedPw {
+    /// `at` is the tick and its time on the loop's clock: every time limit (sensor silence
+    /// before the first sample, the burst bound, the deadman) is measured on it, not in ticks.
+    pub fn apply(&mut self, req: &PwRequest, sensed: &Sensed, at: TickTime) -> ApprovedPw {
         let d = self.d;
-        let first_tick = *self.first_tick.get_or_insert(tick);
+        let first_t_ns = *self.first_t_ns.get_or_insert(at.t_ns);
         let prev = self.last;
         let prev_on = !prev.is_zero();
         let faults_at_start = self.faults.0;
@@ -265,7 +280,7 @@ impl Supervisor {
         let no_sample = sensed.sample_age_ns == u64::MAX;
         let age_ns = if no_sample && !self.seen_sample {
             // Before the first sample the session start stands in for it.
-            tick.saturating_sub(first_tick).saturating_mul(d.period_ns)
+            at.t_ns.saturating_sub(first_t_ns)
         } else {
             sensed.sample_age_ns
         };
@@ -284,6 +299,8 @@ impl Supervisor {
             ev |= E::SENSOR_INHIBIT;
         }
         let sensor_blocks = stale || waiting || implausible;
+        // Before the first sample the start-up grace of the stale rule applies instead.
+        self.check_deadman(sensed.healthy || !self.seen_sample, at.t_ns);
         self.settle_state();
 
         // 4. The angle window (judged only on a trustworthy angle). Outside it output is zero;
@@ -308,7 +325,7 @@ impl Supervisor {
                 ev |= E::FAULT_INHIBIT;
             }
             self.level_us = [0.0; MAX_CHANNELS];
-            self.account_burst(false, 0.0);
+            self.account_burst(false, 0.0, at.t_ns);
         } else {
             let ramping = self.state == SupervisorState::RampingDown;
             out = self.limit_channels(&asked, ramping, &prev, &mut ev);
@@ -316,19 +333,22 @@ impl Supervisor {
             //    max_burst_s; the supervisor's own ramp-down at the end of a burst (bounded by
             //    pw cap / slew) is allowed to finish.
             let on = !out.is_zero();
-            let elapsed_if_on = if self.burst.active {
-                self.burst.elapsed_ticks.saturating_add(1)
+            // This tick's output lasts one period: the burst would then be this long.
+            let start_ns = if self.burst.active {
+                self.burst.start_ns
             } else {
-                1
+                at.t_ns
             };
-            if on && elapsed_if_on > d.max_burst_ticks && asked.any_on && !ramping {
+            let elapsed_if_on_ns = at.t_ns.saturating_sub(start_ns).saturating_add(d.period_ns);
+            let too_long = elapsed_if_on_ns > d.max_burst_ns.saturating_add(TIME_SLACK_NS);
+            if on && too_long && asked.any_on && !ramping {
                 self.faults.0 |= FaultFlags::BURST_TOO_LONG;
                 ev |= E::BURST_LIMIT;
                 out = Output::ZERO;
                 self.level_us = [0.0; MAX_CHANNELS];
                 self.settle_state();
             }
-            self.account_burst(!out.is_zero(), out.frequency_hz());
+            self.account_burst(!out.is_zero(), out.frequency_hz(), at.t_ns);
         }
         // 7. A normal stop ends once every channel is at zero, whatever made it zero (an
         //    inhibit that does not latch, like the angle window with nothing delivered, must
@@ -345,7 +365,23 @@ impl Supervisor {
         self.counters.count(ev);
         self.events = E(ev);
         self.last = out;
-        ApprovedPw::stamp(out, tick)
+        ApprovedPw::stamp(out, at.tick)
+    }
+
+    /// The deadman (devices.md §5.2): every tick must have a fresh sample and devices that
+    /// answer; after `safety.deadman_ms` of unhealthy ticks without a break the fault latches
+    /// (the unhealthy tick itself counts for one period, so at the default 30 ms and 100 Hz
+    /// the third unhealthy tick in a row latches).
+    fn check_deadman(&mut self, healthy: bool, t_ns: u64) {
+        if healthy {
+            self.unhealthy_since_ns = None;
+            return;
+        }
+        let since = *self.unhealthy_since_ns.get_or_insert(t_ns);
+        let unhealthy_ns = t_ns.saturating_sub(since).saturating_add(self.d.period_ns);
+        if unhealthy_ns.saturating_add(TIME_SLACK_NS) >= self.d.deadman_ns {
+            self.faults.0 |= FaultFlags::DEADMAN;
+        }
     }
 
     /// Sanitise the request: per configured slot, pulse width and current must be finite and
@@ -437,24 +473,25 @@ impl Supervisor {
         Output::new(pw, cur, frequency_hz)
     }
 
-    /// Advance the burst clock by one tick with output `on` at `frequency_hz`.
-    fn account_burst(&mut self, on: bool, frequency_hz: f32) {
+    /// Advance the burst clock to the tick at `t_ns` with output `on` at `frequency_hz`.
+    fn account_burst(&mut self, on: bool, frequency_hz: f32, t_ns: u64) {
+        let period_ns = self.d.period_ns;
         let b = &mut self.burst;
         if on {
             if !b.active {
                 *b = Burst {
                     active: true,
-                    elapsed_ticks: 0,
-                    zero_run_ticks: 0,
-                    rest_ticks: rest_ticks(frequency_hz, self.d.dt_s),
+                    start_ns: t_ns,
+                    zero_since_ns: None,
+                    rest_ns: rest_ns(frequency_hz, period_ns),
                 };
             }
-            b.elapsed_ticks = b.elapsed_ticks.saturating_add(1);
-            b.zero_run_ticks = 0;
+            b.zero_since_ns = None;
         } else if b.active {
-            b.elapsed_ticks = b.elapsed_ticks.saturating_add(1);
-            b.zero_run_ticks = b.zero_run_ticks.saturating_add(1);
-            if b.zero_run_ticks >= b.rest_ticks {
+            let since = *b.zero_since_ns.get_or_insert(t_ns);
+            // This tick's zero output lasts one period too.
+            let rest = t_ns.saturating_sub(since).saturating_add(period_ns);
+            if rest.saturating_add(TIME_SLACK_NS) >= b.rest_ns {
                 *b = Burst::default();
             }
         }
@@ -471,17 +508,20 @@ impl Supervisor {
     }
 }
 
-/// Zero-output ticks that end a burst: one pulse period (1/f) of the burst's frequency, at
-/// least one tick. A shorter gap may not even drop a pulse on the device (it samples its
-/// set-point once per period), so it is not a rest.
-fn rest_ticks(frequency_hz: f32, dt_s: f64) -> u64 {
-    let per_tick = f64::from(frequency_hz) * dt_s;
-    if per_tick.is_nan() || per_tick <= 0.0 {
-        return 1;
+/// Zero output that ends a burst [ns]: one pulse period (1/f) of the burst's frequency, at
+/// least one loop period. A shorter gap may not even drop a pulse on the device (it samples
+/// its set-point once per period), so it is not a rest.
+fn rest_ns(frequency_hz: f32, period_ns: u64) -> u64 {
+    let f = f64::from(frequency_hz);
+    if f.is_nan() || f <= 0.0 {
+        return period_ns;
     }
-    // The slack keeps an exact 1/f (20 Hz at 100 Hz = 5 ticks) from rounding up to 6.
-    ((1.0 / per_tick) - 1e-9).ceil().max(1.0) as u64
+    ((1e9 / f).round() as u64).max(period_ns)
 }
 
+#[cfg(test)]
+mod alloc;
+#[cfg(test)]
+mod props;
 #[cfg(test)]
 mod tests;

@@ -4,7 +4,7 @@
 //!
 //! What becomes an event:
 //!
-//! * a fault bit that latches (`fault.<name>`, error), named as [`crate::fault_message`] does;
+//! * a fault bit that latches (`fault.<name>`, error), named as [`crate::safety::fault_message`] does;
 //! * a change of the supervisor state (`supervisor.<state>`);
 //! * an operator command reaching the loop (`operator.stop`, `operator.emergency_stop`);
 //! * the start of an *episode* of a supervisor event bit (`safety.<name>`: clamps, inhibits,
@@ -378,11 +378,11 @@ impl EventDeriver {
         let new_faults = r.fault_flags & !self.prev_faults;
         if new_faults != 0 {
             for_each_bit(new_faults, |bit| {
-                let mut message = crate::fault_message(bit);
+                let mut message = crate::safety::fault_message(bit);
                 if r.fault_flags != bit {
                     message.push_str(&format!(
                         " (all latched: {})",
-                        crate::fault_message(r.fault_flags).trim_start_matches("fault: ")
+                        crate::safety::fault_message(r.fault_flags).trim_start_matches("fault: ")
                     ));
                 }
                 out.push(ev(
@@ -672,9 +672,9 @@ mod tests {
         }
         assert_eq!(FAULT_NAMES.len(), 10);
         assert_eq!(SAFETY_EVENT_NAMES.len(), 12);
-        // every fault bit has a description in fesd::fault_message
+        // every fault bit has a description in fesd::safety::fault_message
         for (bit, _) in FAULT_NAMES {
-            assert_ne!(crate::fault_message(*bit), "no fault");
+            assert_ne!(crate::safety::fault_message(*bit), "no fault");
         }
     }
 

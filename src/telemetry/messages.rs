@@ -22,7 +22,7 @@ use super::events::{
     CONTROLLER_FLAG_NAMES, FAULT_NAMES, PHASE_NAMES, SAFETY_EVENT_NAMES, SUPERVISOR_STATE_NAMES,
 };
 use crate::control::CycleRecord;
-use crate::devices::{Frame, RawSample};
+use crate::devices::{Frame, GonioFault, RawSample, SampleVerdict, StimFault};
 use crate::rt::TickRecord;
 
 /// Topic of the per-tick state.
@@ -146,6 +146,21 @@ fn state_constants() -> Vec<SchemaConstant> {
     c.extend(named("uint32", "FAULT_", FAULT_NAMES));
     c.extend(named("uint32", "SAFETY_", SAFETY_EVENT_NAMES));
     c.extend(named("uint32", "CONTROLLER_FLAG_", CONTROLLER_FLAG_NAMES));
+    c.extend(named(
+        "uint8",
+        "POLICY_",
+        &[(0, "none"), (1, "session_end"), (2, "ramp_timeout")],
+    ));
+    let stim: Vec<(u32, &str)> = StimFault::ALL
+        .iter()
+        .map(|f| (u32::from(f.code()), f.name()))
+        .collect();
+    c.extend(named("uint8", "STIM_FAULT_", &stim));
+    let gonio: Vec<(u32, &str)> = GonioFault::ALL
+        .iter()
+        .map(|f| (u32::from(f.code()), f.name()))
+        .collect();
+    c.extend(named("uint8", "GONIO_FAULT_", &gonio));
     c
 }
 
@@ -208,6 +223,17 @@ cdr_message! {
         pub missed_deadlines: u32,
         /// Records the loop could not queue so far.
         pub queue_drops: u32,
+        /// Input: the loop's own stop request this tick (POLICY_* values).
+        pub policy_stop: u8,
+        /// Input: fault bits found outside the step and latched before it (FAULT_* bits:
+        /// heartbeat, recorder, loop stall).
+        pub external_faults: u32,
+        /// Input: the goniometer's error this tick (GONIO_FAULT_* values, 0 = none).
+        pub gonio_fault: u8,
+        /// Input: the stimulator answered healthy this tick.
+        pub stim_healthy: bool,
+        /// Input: the stimulator's fault this tick (STIM_FAULT_* values, 0 = none).
+        pub stim_fault: u8,
     }
 }
 
@@ -243,6 +269,11 @@ impl StateMsg {
             overruns: r.overruns,
             missed_deadlines: r.missed_deadlines,
             queue_drops: r.queue_drops,
+            policy_stop: r.policy_stop as u8,
+            external_faults: r.external_faults,
+            gonio_fault: r.gonio_fault,
+            stim_healthy: r.stim_healthy,
+            stim_fault: r.stim_fault,
         }
     }
 }
@@ -293,7 +324,7 @@ impl CycleMsg {
 }
 
 fn sample_constants() -> Vec<SchemaConstant> {
-    named(
+    let mut c = named(
         "uint8",
         "STATUS_",
         &[
@@ -304,7 +335,13 @@ fn sample_constants() -> Vec<SchemaConstant> {
             (4, "gap"),
             (5, "parse_error"),
         ],
-    )
+    );
+    let verdicts: Vec<(u32, &str)> = SampleVerdict::ALL
+        .iter()
+        .map(|(v, n)| (u32::from(*v as u8), *n))
+        .collect();
+    c.extend(named("uint8", "VERDICT_", &verdicts));
+    c
 }
 
 cdr_message! {
@@ -324,8 +361,10 @@ cdr_message! {
         pub seq: u32,
         /// Device sampling time [us] (0 when the adapter has none).
         pub t_dev_us: u32,
-        /// Sample status after conditioning (STATUS_* values).
+        /// Input: the sample's status as the adapter delivered it (STATUS_* values).
         pub status: u8,
+        /// Output: what the signal conditioning made of it (VERDICT_* values).
+        pub verdict: u8,
     }
 }
 
@@ -341,6 +380,7 @@ impl SensorRawMsg {
             seq: s.seq,
             t_dev_us: s.t_dev_us,
             status: s.status as u8,
+            verdict: s.verdict as u8,
         }
     }
 }

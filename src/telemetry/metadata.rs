@@ -6,7 +6,9 @@
 
 use std::collections::BTreeMap;
 
-use crate::config::{Config, utc_stamp};
+use serde::{Deserialize, Serialize};
+
+use crate::config::utc_stamp;
 use crate::telemetry::SessionSummary;
 
 use super::events::{FAULT_NAMES, SUPERVISOR_STATE_NAMES, name_of};
@@ -16,8 +18,16 @@ pub const SESSION_METADATA: &str = "fesd.session";
 /// Name of the metadata record written when the recording closes.
 pub const SUMMARY_METADATA: &str = "fesd.summary";
 /// Version of the recording layout (channels, field names, metadata keys). Bump it when a
-/// field changes meaning; adding fields keeps it.
-pub const RECORDING_FORMAT: &str = "fesd-recording/1";
+/// field changes meaning or replay needs a field an older file lacks; adding optional fields
+/// keeps it.
+///
+/// Version 2 holds every input of a tick (what replay feeds back): each sample's adapter
+/// status beside the conditioning's verdict, the loop's stop request and external fault bits,
+/// the goniometer's and the stimulator's answers, the goniometer sample rate and the text of
+/// every rule base. Version 1 recordings lack them and are refused by readers that replay.
+pub const RECORDING_FORMAT: &str = "fesd-recording/2";
+/// The versions a reader knows; [`RECORDING_FORMAT`] is the newest.
+pub const KNOWN_FORMATS: [&str; 2] = ["fesd-recording/1", RECORDING_FORMAT];
 
 /// Keys of `fesd.session`.
 pub mod keys {
@@ -55,13 +65,55 @@ pub mod keys {
     pub const SEED: &str = "leg_seed";
     /// The clock that drove the loop: `monotonic` or `virtual`.
     pub const CLOCK: &str = "clock";
+    /// The goniometer's sample rate the conditioning was designed for [Hz].
+    pub const SAMPLE_RATE_HZ: &str = "goniometer_sample_rate_hz";
+    /// Every rule-base file the session used, as a JSON array of `{key, name, text}`.
+    pub const RULE_BASES: &str = "rule_bases";
+    /// For a replayed session: the recording it replays (replay sets it).
+    pub const REPLAY_OF: &str = "replay_of";
+}
+
+/// The text of a rule base a session used, as the recording keeps it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RuleBaseText {
+    /// The configuration key that chose it (`controller.fis`).
+    pub key: String,
+    /// The file as named (or `<built-in ...>`).
+    pub name: String,
+    /// Its text, as read.
+    pub text: String,
+}
+
+/// Where a session's configuration came from: what the session plan records.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Provenance {
+    /// The configuration file as the user named it.
+    pub config_name: String,
+    /// The file's text as read.
+    pub config_text: String,
+    /// The effective configuration (file + overrides + defaults) as TOML.
+    pub effective_toml: String,
+    /// The `--set` overrides, in order.
+    pub overrides: Vec<String>,
+    /// `subject.id`.
+    pub subject_id: String,
+    /// Loop rate [Hz].
+    pub rate_hz: u32,
+    /// `controller.kind`.
+    pub controller_kind: &'static str,
+    /// `leg.plant`.
+    pub plant: &'static str,
+    /// `leg.seed`.
+    pub seed: u64,
+    /// Every rule base the controller uses.
+    pub rule_bases: Vec<RuleBaseText>,
 }
 
 /// Who and what a recording is about, as its writer knows at open.
 #[derive(Debug, Clone)]
 pub struct SessionInfo<'a> {
-    /// The validated configuration (original text and overrides in `cfg.source`).
-    pub cfg: &'a Config,
+    /// Where the configuration came from.
+    pub provenance: &'a Provenance,
     /// Session start, wall clock [ns since the Unix epoch].
     pub start_unix_ns: u64,
     /// `run`, `simulate` or `replay`.
@@ -72,12 +124,14 @@ pub struct SessionInfo<'a> {
     pub stimulator_kind: &'a str,
     /// `monotonic` (real loop) or `virtual` (simulate, replay).
     pub clock: &'a str,
+    /// The goniometer's sample rate [Hz].
+    pub sample_rate_hz: f64,
 }
 
 /// The `fesd.session` map.
 #[must_use]
 pub fn session_metadata(info: &SessionInfo<'_>) -> BTreeMap<String, String> {
-    let cfg = info.cfg;
+    let p = info.provenance;
     let mut m = BTreeMap::new();
     let mut put = |k: &str, v: String| {
         m.insert(k.to_string(), v);
@@ -85,32 +139,32 @@ pub fn session_metadata(info: &SessionInfo<'_>) -> BTreeMap<String, String> {
     put(keys::FORMAT, RECORDING_FORMAT.to_string());
     put(keys::FESD_VERSION, env!("CARGO_PKG_VERSION").to_string());
     put(keys::MODE, info.mode.to_string());
-    put(keys::CONFIG_NAME, cfg.source.name.clone());
-    put(keys::CONFIG_TOML, cfg.source.text.clone());
-    put(keys::EFFECTIVE_TOML, cfg.effective_toml());
+    put(keys::CONFIG_NAME, p.config_name.clone());
+    put(keys::CONFIG_TOML, p.config_text.clone());
+    put(keys::EFFECTIVE_TOML, p.effective_toml.clone());
     put(
         keys::OVERRIDES,
-        serde_json::to_string(&cfg.source.overrides).unwrap_or_else(|_| "[]".to_string()),
+        serde_json::to_string(&p.overrides).unwrap_or_else(|_| "[]".to_string()),
     );
-    put(keys::SUBJECT_ID, cfg.subject.id.clone());
+    put(keys::SUBJECT_ID, p.subject_id.clone());
     put(keys::START_TIME_NS, info.start_unix_ns.to_string());
     put(
         keys::START_TIME_UTC,
         utc_stamp(info.start_unix_ns / 1_000_000_000),
     );
-    put(keys::LOOP_RATE_HZ, cfg.loop_.rate_hz.to_string());
+    put(keys::LOOP_RATE_HZ, p.rate_hz.to_string());
     put(keys::GONIOMETER, info.goniometer_kind.to_string());
     put(keys::STIMULATOR, info.stimulator_kind.to_string());
-    put(keys::CONTROLLER, cfg.controller.kind.name().to_string());
-    put(
-        keys::PLANT,
-        serde_json::to_value(cfg.leg.plant)
-            .ok()
-            .and_then(|v| v.as_str().map(str::to_string))
-            .unwrap_or_default(),
-    );
-    put(keys::SEED, cfg.leg.seed.to_string());
+    put(keys::CONTROLLER, p.controller_kind.to_string());
+    put(keys::PLANT, p.plant.to_string());
+    put(keys::SEED, p.seed.to_string());
     put(keys::CLOCK, info.clock.to_string());
+    // `{:?}` prints an f64 exactly (round trip), which replay needs to rebuild the filters.
+    put(keys::SAMPLE_RATE_HZ, format!("{:?}", info.sample_rate_hz));
+    put(
+        keys::RULE_BASES,
+        serde_json::to_string(&p.rule_bases).unwrap_or_else(|_| "[]".to_string()),
+    );
     m
 }
 
@@ -170,6 +224,7 @@ fn flatten(prefix: &str, v: &serde_json::Value, m: &mut BTreeMap<String, String>
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
     use crate::control::CycleRecord;
     use crate::rt::LatencySummary;
 
@@ -182,13 +237,30 @@ mod tests {
             &["loop.rate_hz=1000".to_string()],
         )
         .expect("demo config is valid");
+        let provenance = Provenance {
+            config_name: cfg.source.name.clone(),
+            config_text: cfg.source.text.clone(),
+            effective_toml: cfg.effective_toml(),
+            overrides: cfg.source.overrides.clone(),
+            subject_id: cfg.subject.id.clone(),
+            rate_hz: cfg.loop_.rate_hz,
+            controller_kind: cfg.controller.kind.name(),
+            plant: cfg.leg.plant.name(),
+            seed: cfg.leg.seed,
+            rule_bases: vec![RuleBaseText {
+                key: "controller.fis".into(),
+                name: "<built-in>".into(),
+                text: crate::control::C2C_DEFAULT_FIS.into(),
+            }],
+        };
         let info = SessionInfo {
-            cfg: &cfg,
+            provenance: &provenance,
             start_unix_ns: 951_782_400_123_456_789,
             mode: "simulate",
             goniometer_kind: "sim",
             stimulator_kind: "sim",
             clock: "virtual",
+            sample_rate_hz: 1000.0,
         };
         let m = session_metadata(&info);
         assert_eq!(m[keys::SUBJECT_ID], "demo");
@@ -199,6 +271,11 @@ mod tests {
         assert_eq!(m[keys::CONFIG_TOML], crate::config::DEMO_TOML);
         assert_eq!(m[keys::PLANT], "riener");
         assert_eq!(m[keys::SEED], "1");
+        assert_eq!(m[keys::SAMPLE_RATE_HZ], "1000.0");
+        let rules: Vec<RuleBaseText> =
+            serde_json::from_str(&m[keys::RULE_BASES]).expect("rule bases are JSON");
+        assert_eq!(rules.len(), 1);
+        assert_eq!(rules[0].text, crate::control::C2C_DEFAULT_FIS);
         // the effective TOML reloads to the same configuration
         let again = Config::from_text(
             &m[keys::EFFECTIVE_TOML],

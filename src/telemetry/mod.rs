@@ -26,7 +26,7 @@ pub use events::{Event, Severity};
 pub use live::StateSample;
 pub use mcap_writer::Compression;
 pub use messages::{CdrMessage, CycleMsg, SensorRawMsg, StateMsg, StimFrameMsg};
-pub use metadata::SessionInfo;
+pub use metadata::{Provenance, RuleBaseText, SessionInfo};
 pub use recorder::{McapRecorder, RecorderOpenError, RecorderOptions, ZSTD_LEVEL};
 pub use recorder_thread::{
     EventChannel, EventSender, RecorderJoinError, RecorderReport, RecorderThread, SessionEvent,

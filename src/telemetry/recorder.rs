@@ -237,10 +237,10 @@ impl McapRecorder {
             "start",
             &format!(
                 "session started: subject {}, {} at {} Hz, controller {}, goniometer {}, stimulator {}",
-                info.cfg.subject.id,
+                info.provenance.subject_id,
                 info.mode,
-                info.cfg.loop_.rate_hz,
-                info.cfg.controller.kind.name(),
+                info.provenance.rate_hz,
+                info.provenance.controller_kind,
                 info.goniometer_kind,
                 info.stimulator_kind
             ),
@@ -361,7 +361,7 @@ impl McapRecorder {
                     super::events::SUPERVISOR_STATE_NAMES,
                     u32::from(summary.supervisor_state)
                 ),
-                crate::fault_message(summary.fault_flags)
+                crate::safety::fault_message(summary.fault_flags)
             ),
         );
         self.write_event(&end)?;

@@ -105,7 +105,7 @@ pub fn run(name: &str, beside: Beside) -> Outcome {
         "--set",
         "loop.rate_hz=1000",
         "--set",
-        "rt.overrun_fault_streak=1000",
+        "rt.stall_fault_ms=500",
         "--summary-json",
         &summary,
     ];

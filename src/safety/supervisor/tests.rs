@@ -20,7 +20,7 @@ fn cfg(overrides: &[&str]) -> Config {
 /// 5000 µs/s (50 µs per tick at 100 Hz), window 5..120°, 50 ms timeout, 2 s bursts; sim
 /// stimulator (20 µs minimum, 1 mA step, 1..100 Hz).
 fn limits(overrides: &[&str]) -> SafetyLimits {
-    SafetyLimits::from_config(&cfg(overrides)).expect("limits")
+    SafetyLimits::of_config(&cfg(overrides)).expect("limits")
 }
 
 const KNEE: Sensed = Sensed::fresh(60.0);
@@ -44,7 +44,11 @@ impl H {
     }
 
     fn step(&mut self, req: &PwRequest, sensed: &Sensed) -> ApprovedPw {
-        let out = self.sup.apply(req, sensed, self.tick);
+        let at = TickTime {
+            tick: self.tick,
+            t_ns: self.tick * self.sup.d.period_ns,
+        };
+        let out = self.sup.apply(req, sensed, at);
         self.tick += 1;
         out
     }
@@ -366,6 +370,7 @@ fn normal_stop_completes_while_an_inhibit_holds_the_output_at_zero() {
         angle_deg: f64::NAN,
         sample_age_ns: u64::MAX,
         sensor_fault: false,
+        healthy: true,
     };
     let mut h = H::new(&[]);
     h.sup.request_stop(StopKind::Normal);
@@ -462,6 +467,7 @@ fn no_sample_yet_inhibits_until_the_timeout_then_latches() {
         angle_deg: f64::NAN,
         sample_age_ns: u64::MAX,
         sensor_fault: false,
+        healthy: true,
     };
     // 50 ms at 100 Hz: ticks 0..=5 wait (0..50 ms), tick 6 (60 ms) is stale.
     let mut h = H::new(&[]);
@@ -489,6 +495,7 @@ fn a_sensor_that_vanishes_after_delivering_is_stale_at_once() {
         angle_deg: 60.0,
         sample_age_ns: u64::MAX,
         sensor_fault: false,
+        healthy: true,
     };
     h.tick(&OFF, &none);
     assert!(h.sup.faults().contains(FaultFlags::SENSOR_STALE));

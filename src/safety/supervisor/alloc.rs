@@ -2,15 +2,13 @@
 //! after start-up), over 10 000 ticks of varied input: ramps, clamps, invalid numbers, stale
 //! and implausible sensors, the angle window, stops and latches.
 
-#[path = "util/counting_alloc.rs"]
-mod counting_alloc;
+//! (A unit test: only the crate can build a supervisor; the library's test binary counts
+//! allocations per thread, `crate::test_alloc`.)
 
-#[global_allocator]
-static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
-
-use fesd::config::Config;
-use fesd::control::PwRequest;
-use fesd::safety::{FaultFlags, SafetyLimits, Sensed, StopKind, Supervisor};
+use crate::config::Config;
+use crate::control::PwRequest;
+use crate::safety::{FaultFlags, SafetyLimits, Sensed, StopKind, Supervisor, TickTime};
+use crate::test_alloc as counting_alloc;
 
 const TICKS: usize = 10_000;
 
@@ -46,6 +44,7 @@ fn inputs() -> Vec<(PwRequest, Sensed)> {
                     _ => 1_000_000,
                 },
                 sensor_fault: k % 701 == 0,
+                healthy: k % 613 != 0,
             };
             (r, sensed)
         })
@@ -61,7 +60,7 @@ fn apply_allocates_nothing_over_ten_thousand_varied_ticks() {
         &[],
     )
     .expect("config");
-    let limits = SafetyLimits::from_config(&cfg).expect("limits");
+    let limits = SafetyLimits::of_config(&cfg).expect("limits");
     let inputs = inputs();
     // Many short sessions, so that faults, stops and fresh starts all recur in the run.
     let mut sups: Vec<Supervisor> = (0..TICKS / 250).map(|_| Supervisor::new(limits)).collect();
@@ -74,7 +73,11 @@ fn apply_allocates_nothing_over_ten_thousand_varied_ticks() {
                 240 if k % 500 == 240 => sup.request_stop(StopKind::Emergency),
                 _ => {}
             }
-            let out = sup.apply(req, sensed, k as u64);
+            let at = TickTime {
+                tick: k as u64,
+                t_ns: k as u64 * 10_000_000,
+            };
+            let out = sup.apply(req, sensed, at);
             if !out.is_zero() {
                 on_ticks += 1;
             }

@@ -13,7 +13,7 @@ use signal_hook::SigId;
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
 
 /// Installed termination-signal handlers; they are removed again on drop.
-pub(super) struct TerminationSignals {
+pub(crate) struct TerminationSignals {
     count: Arc<AtomicUsize>,
     last: Arc<AtomicI32>,
     ids: Vec<SigId>,
@@ -21,7 +21,7 @@ pub(super) struct TerminationSignals {
 
 impl TerminationSignals {
     /// Install the handlers.
-    pub(super) fn install() -> std::io::Result<Self> {
+    pub(crate) fn install() -> std::io::Result<Self> {
         let count = Arc::new(AtomicUsize::new(0));
         let last = Arc::new(AtomicI32::new(0));
         let mut ids = Vec::new();
@@ -41,12 +41,12 @@ impl TerminationSignals {
     }
 
     /// Termination signals received so far.
-    pub(super) fn count(&self) -> usize {
+    pub(crate) fn count(&self) -> usize {
         self.count.load(Ordering::SeqCst)
     }
 
     /// Name of the last signal received.
-    pub(super) fn last_name(&self) -> &'static str {
+    pub(crate) fn last_name(&self) -> &'static str {
         match self.last.load(Ordering::SeqCst) {
             SIGINT => "SIGINT",
             SIGTERM => "SIGTERM",

@@ -24,13 +24,19 @@
 //!    `ceil(pw cap / step) + 1` further ticks;
 //! 9. counters equal the number of ticks each event bit was set; same input → same output.
 
-use fesd::config::MAX_CHANNELS;
-use fesd::control::PwRequest;
-use fesd::safety::{
-    ApprovedPw, FaultFlags, SafetyCounters, SafetyEvents as E, SafetyLimits, Sensed, StopKind,
-    Supervisor, SupervisorState,
-};
+//!
+//! The tests live inside the crate because a supervisor can only be built here (the gate is
+//! closed to code outside it), and the limits are drawn at random, field by field, beyond what
+//! the device profiles offer.
+
 use proptest::prelude::*;
+
+use crate::config::MAX_CHANNELS;
+use crate::control::PwRequest;
+use crate::safety::{
+    ApprovedPw, FaultFlags, SafetyCounters, SafetyEvents as E, SafetyLimits, Sensed, StopKind,
+    Supervisor, SupervisorState, TickTime,
+};
 
 /// Float rounding of the per-tick ramp arithmetic in f32 [µs].
 const SLEW_TOL_US: f32 = 1e-3;
@@ -118,13 +124,18 @@ fn sensed(l: &SafetyLimits) -> impl Strategy<Value = Sensed> + use<> {
         1 => timeout..2_000_000_000,
         1 => Just(u64::MAX),
     ];
-    (angle, age, prop::bool::weighted(0.01)).prop_map(|(angle_deg, sample_age_ns, sensor_fault)| {
-        Sensed {
+    (
+        angle,
+        age,
+        prop::bool::weighted(0.01),
+        prop::bool::weighted(0.98),
+    )
+        .prop_map(|(angle_deg, sample_age_ns, sensor_fault, healthy)| Sensed {
             angle_deg,
             sample_age_ns,
             sensor_fault,
-        }
-    })
+            healthy,
+        })
 }
 
 fn action() -> impl Strategy<Value = Action> {
@@ -199,6 +210,7 @@ fn limits() -> impl Strategy<Value = SafetyLimits> {
                 angle_max_deg: (angle_min_deg + width_deg).min(130.0),
                 sensor_timeout_ns,
                 max_burst_s,
+                deadman_ns: 3 * (dt_s * 1e9).round() as u64,
                 frequency_min_hz: 1.0,
                 frequency_max_hz: fmax,
                 dt_s,
@@ -272,7 +284,11 @@ fn run(
                 Action::EStop => sup.request_stop(StopKind::Emergency),
                 Action::None | Action::Latch(_) => {}
             }
-            let out = Out::of(&sup.apply(&seg.req, &s, tick));
+            let at = TickTime {
+                tick,
+                t_ns: tick * period_ns(l),
+            };
+            let out = Out::of(&sup.apply(&seg.req, &s, at));
             let seen_apply = Seen {
                 out,
                 events: sup.events().0,
@@ -294,6 +310,18 @@ fn run(
     (log, *sup.counters())
 }
 
+/// The loop period as the supervisor counts it [ns] (whole nanoseconds).
+fn period_ns(l: &SafetyLimits) -> u64 {
+    (l.dt_s * 1e9).round() as u64
+}
+
+/// Ticks of continuous output `max_burst_s` allows on a regular clock: the burst bound is a
+/// time, `n` ticks last `n · period_ns`, and a microsecond of rounding is allowed.
+fn max_burst_ticks(l: &SafetyLimits) -> usize {
+    let max_ns = (l.max_burst_s * 1e9).round() as u64;
+    ((max_ns + 1_000) / period_ns(l)) as usize
+}
+
 fn step_us(l: &SafetyLimits) -> f32 {
     (f64::from(l.pw_slew_us_per_s) * l.dt_s) as f32
 }
@@ -306,7 +334,7 @@ fn check(l: &SafetyLimits, segments: &[Segment]) -> Result<(), TestCaseError> {
     let (log, counters) = run(l, segments);
     let step = step_us(l);
     let charge_nc = f64::from(l.charge_max_uc) * 1e3;
-    let max_burst_ticks = (l.max_burst_s / l.dt_s + 1e-9).floor() as usize;
+    let max_burst_ticks = max_burst_ticks(l);
     let ramp_bound = ramp_bound_ticks(l);
     let mut prev = Out::ZERO;
     let mut prev_faults = 0u32;
@@ -566,7 +594,7 @@ fn healthy_case() -> impl Strategy<Value = (SafetyLimits, Vec<Segment>)> {
             };
             let mut segments = Vec::new();
             if let Some(extra) = burst_edge {
-                let max_burst_ticks = (l.max_burst_s / l.dt_s + 1e-9).floor() as usize;
+                let max_burst_ticks = max_burst_ticks(&l);
                 segments.push(seg(l.pw_max_us, 10.0, max_burst_ticks + extra));
                 segments.push(seg(0.0, 0.0, ramp_bound_ticks(&l) + 5));
             }
@@ -636,7 +664,7 @@ fn generated_sessions_reach_every_situation_the_properties_talk_about() {
         let mut prev = Out::ZERO;
         let mut run_len = 0usize;
         let mut on_faults = 0u32;
-        let max_burst_ticks = (l.max_burst_s / l.dt_s + 1e-9).floor() as usize;
+        let max_burst_ticks = max_burst_ticks(&l);
         for (_, _, s, _) in &log {
             let on = !s.out.is_zero();
             run_len = if on { run_len + 1 } else { 0 };
