@@ -26,7 +26,7 @@ use fesd::rt::{
     VirtualClock,
 };
 use fesd::safety::{ApprovedPw, FaultFlags, SupervisorState};
-use fesd::session::{LoopEnd, SessionPlan, StopCause, drive};
+use fesd::session::{LivePolicy, LoopEnd, SessionPlan, StopCause, drive};
 
 fn config(extra: &[&str]) -> Config {
     let overrides: Vec<String> = extra.iter().map(|s| (*s).to_string()).collect();
@@ -73,13 +73,12 @@ fn run<C: Clock, G: Goniometer, S: Stimulator>(
     sink: &mut QueueSink,
     stats: &mut LoopStats,
 ) -> LoopEnd {
-    let mut inputs: &RtShared = shared;
+    let inputs: &RtShared = shared;
     drive(
         clock,
         shared.origin_ns(),
         pipe,
-        &plan.stop,
-        &mut inputs,
+        &mut LivePolicy::new(plan.stop, inputs),
         sink,
         stats,
     )

@@ -15,9 +15,14 @@
 //! }
 //! ```
 //!
+//! What reaches each tick from outside the devices comes from a [`TickPolicy`]: the
+//! [`LivePolicy`] of `run` and `simulate` (operator commands and outside faults from
+//! [`TickInputs`], plus the [`StopPolicy`]'s own decisions), or replay's policy, which hands
+//! back the recorded inputs tick by tick.
+//!
 //! Invariants: after the caller has built everything, `drive` allocates nothing, takes no
 //! lock, logs nothing and makes no syscall but the clock's and the devices' (the sink and the
-//! inputs promise the same). The stimulator's Stop is the last frame on every way out, a
+//! policy promise the same). The stimulator's Stop is the last frame on every way out, a
 //! panic included (drop guard). Everything the policy decides goes into the tick's record as
 //! an input (`policy_stop`, `external_faults`), so replay reproduces it without a clock.
 
@@ -54,6 +59,8 @@ pub enum StopCause {
     Fault,
     /// A normal ramp-down took longer than it can and was escalated to an emergency stop.
     RampTimeout,
+    /// The policy had no more ticks to give (replay at the end of its recording).
+    EndOfInputs,
 }
 
 /// How the loop ended.
@@ -86,26 +93,49 @@ impl<G: Goniometer, S: Stimulator> Drop for StopOnDrop<'_, G, S> {
     }
 }
 
-/// The policy's memory between ticks.
-#[derive(Debug, Default)]
-struct PolicyState {
-    requested: Option<StopCause>,
-    ramp_ticks: u64,
-    /// Fault bits the sink asked for after the previous tick.
-    sink_faults: u32,
+/// What reaches each tick from outside the devices, and why the loop ended.
+pub trait TickPolicy {
+    /// The input of the tick woken at `wake`, with the supervisor in `state` after the
+    /// previous tick and `sink_faults` asked for by the sink after it; `None` ends the loop
+    /// (Stop is sent, the cause is [`StopCause::EndOfInputs`]).
+    fn input(&mut self, wake: &Wake, state: SupervisorState, sink_faults: u32)
+    -> Option<StepInput>;
+    /// Why the loop ended, given the supervisor's final state.
+    fn cause(&self, state: SupervisorState) -> StopCause;
 }
 
-impl PolicyState {
-    /// This tick's input: what came from outside plus the policy's own decisions.
-    fn input<I: TickInputs>(
+/// The policy of a live session (`run`, `simulate`): the operator and outside faults from
+/// `inputs`, the loop stall rule, the session's end and the ramp-down bound of `stop`.
+#[derive(Debug)]
+pub struct LivePolicy<I: TickInputs> {
+    stop: StopPolicy,
+    inputs: I,
+    requested: Option<StopCause>,
+    ramp_ticks: u64,
+}
+
+impl<I: TickInputs> LivePolicy<I> {
+    /// The live policy of `stop` over `inputs`.
+    pub fn new(stop: StopPolicy, inputs: I) -> Self {
+        Self {
+            stop,
+            inputs,
+            requested: None,
+            ramp_ticks: 0,
+        }
+    }
+}
+
+impl<I: TickInputs> TickPolicy for LivePolicy<I> {
+    fn input(
         &mut self,
-        policy: &StopPolicy,
-        inputs: &mut I,
         wake: &Wake,
         state: SupervisorState,
-    ) -> StepInput {
-        let (operator, mut faults) = inputs.take();
-        faults |= std::mem::take(&mut self.sink_faults);
+        sink_faults: u32,
+    ) -> Option<StepInput> {
+        let policy = self.stop;
+        let (operator, mut faults) = self.inputs.take();
+        faults |= sink_faults;
         if wake.since_last_tick_ns > policy.stall_fault_ns {
             faults |= FaultFlags::OVERRUN;
         }
@@ -128,14 +158,13 @@ impl PolicyState {
                 self.requested = Some(StopCause::RampTimeout);
             }
         }
-        StepInput {
+        Some(StepInput {
             operator,
             policy: policy_stop,
             external_faults: faults,
-        }
+        })
     }
 
-    /// Why the loop ended, from the supervisor's final state.
     fn cause(&self, state: SupervisorState) -> StopCause {
         match state {
             SupervisorState::Faulted => StopCause::Fault,
@@ -149,14 +178,14 @@ impl PolicyState {
 }
 
 /// Run ticks on `clock` until the supervisor holds output at zero for good (stop, emergency
-/// stop or fault), then send the device's Stop. `t_ns` counts from `origin_ns` on the clock
-/// when given (see [`Cadence::start`]). See the module doc for the invariants.
-pub fn drive<C, G, S, I, K>(
+/// stop or fault) or the policy has no more ticks, then send the device's Stop. `t_ns` counts
+/// from `origin_ns` on the clock when given (see [`Cadence::start`]). See the module doc for
+/// the invariants.
+pub fn drive<C, G, S, P, K>(
     clock: &mut C,
     origin_ns: Option<u64>,
     pipe: &mut Pipeline<G, S>,
-    policy: &StopPolicy,
-    inputs: &mut I,
+    policy: &mut P,
     sink: &mut K,
     stats: &mut LoopStats,
 ) -> LoopEnd
@@ -164,7 +193,7 @@ where
     C: Clock,
     G: Goniometer,
     S: Stimulator,
-    I: TickInputs,
+    P: TickPolicy,
     K: TickSink,
 {
     let mut cadence = Cadence::start(clock, pipe.period_ns(), origin_ns);
@@ -174,12 +203,22 @@ where
         armed: true,
     };
     let mut rec = TickRecord::default();
-    let mut memory = PolicyState::default();
+    let mut sink_faults = 0u32;
     let mut tick = 0u64;
     loop {
         let wake = cadence.wait(clock, stats);
         guard.t_ns = wake.t_ns;
-        let input = memory.input(policy, inputs, &wake, guard.pipe.state());
+        let state = guard.pipe.state();
+        let Some(input) = policy.input(&wake, state, std::mem::take(&mut sink_faults)) else {
+            let stop_sent = guard.pipe.stop_device(wake.t_ns, &mut rec);
+            guard.armed = false;
+            return LoopEnd {
+                cause: StopCause::EndOfInputs,
+                state,
+                fault_flags: guard.pipe.faults().0,
+                stop_sent,
+            };
+        };
         let at = TickTime {
             tick,
             t_ns: wake.t_ns,
@@ -193,11 +232,11 @@ where
         }
         let exec_ns = cadence.done(clock, &wake, stats);
         account(stats, &cadence, &wake, exec_ns, &mut rec);
-        memory.sink_faults |= sink.tick(&mut rec, stats);
+        sink_faults |= sink.tick(&mut rec, stats);
         if done {
             let state = guard.pipe.state();
             return LoopEnd {
-                cause: memory.cause(state),
+                cause: policy.cause(state),
                 state,
                 fault_flags: guard.pipe.faults().0,
                 stop_sent,

@@ -21,7 +21,7 @@ mod run;
 pub(crate) mod signals;
 mod simulate;
 
-pub use drive::{LoopEnd, StopCause, StopPolicy, drive};
+pub use drive::{LivePolicy, LoopEnd, StopCause, StopPolicy, TickPolicy, drive};
 pub use plan::{
     MAX_SESSION_S, PlanError, RAMP_SLACK_TICKS, SessionPlan, TelemetryPlan, leg_plan, natural_swing,
 };

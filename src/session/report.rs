@@ -45,7 +45,7 @@ impl Outcome {
             ),
             StopCause::Emergency => Outcome::EmergencyStopped,
             StopCause::Operator => Outcome::Stopped,
-            StopCause::SessionEnd => match record_error {
+            StopCause::SessionEnd | StopCause::EndOfInputs => match record_error {
                 Some(e) => {
                     Outcome::Faulted(format!("the session ran, but the recording failed: {e}"))
                 }
@@ -92,6 +92,7 @@ pub fn end_reason(cause: StopCause, flags: u32) -> String {
         StopCause::Emergency => "emergency stop".to_string(),
         StopCause::Fault => fault_message(flags),
         StopCause::RampTimeout => "ramp-down timeout, escalated to an emergency stop".to_string(),
+        StopCause::EndOfInputs => "the recorded inputs ended".to_string(),
     }
 }
 

@@ -32,7 +32,7 @@ use crate::telemetry::{
     RecordSink, RecorderOpenError, RecorderThread, SessionSummary, spawn_bridge, spawn_recorder,
 };
 
-use super::drive::{LoopEnd, StopPolicy, drive};
+use super::drive::{LivePolicy, LoopEnd, StopPolicy, drive};
 use super::plan::SessionPlan;
 use super::recording::{RecordTarget, RecordedAs, open_recorder, unix_now_ns};
 use super::report::{describe_rt, end_reason, loop_figures};
@@ -277,14 +277,13 @@ impl RtBody for RtSession {
 
     fn run(mut self, shared: &RtShared) -> Self::Output {
         let mut stats = Box::new(LoopStats::new());
-        let mut inputs = shared;
+        let mut policy = LivePolicy::new(self.policy, shared);
         let end = match self.clock {
             RunClock::Monotonic => drive(
                 &mut MonotonicClock,
                 shared.origin_ns(),
                 &mut self.pipe,
-                &self.policy,
-                &mut inputs,
+                &mut policy,
                 &mut self.sink,
                 &mut stats,
             ),
@@ -292,8 +291,7 @@ impl RtBody for RtSession {
                 &mut VirtualClock::new(0),
                 None,
                 &mut self.pipe,
-                &self.policy,
-                &mut inputs,
+                &mut policy,
                 &mut self.sink,
                 &mut stats,
             ),

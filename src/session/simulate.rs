@@ -13,7 +13,7 @@ use crate::rt::{LoopStats, NoInputs, Pipeline, TickRecord, TickSink, VirtualCloc
 use crate::safety::{FaultFlags, SupervisorState};
 use crate::telemetry::{RecordSink, RecordWriteError, SessionSummary};
 
-use super::drive::{LoopEnd, drive};
+use super::drive::{LivePolicy, LoopEnd, drive};
 use super::plan::SessionPlan;
 
 /// Why a simulation could not run.
@@ -95,8 +95,7 @@ pub fn simulate(
         &mut clock,
         None,
         &mut pipe,
-        &plan.stop,
-        &mut NoInputs,
+        &mut LivePolicy::new(plan.stop, NoInputs),
         &mut feed,
         &mut stats,
     );
