@@ -179,7 +179,7 @@ fn the_python_names_are_fesds() {
     let rust_states: Vec<String> = (0..=u8::MAX)
         .map(supervisor_state_name)
         .take_while(|n| *n != "unknown state")
-        .map(str::to_lowercase)
+        .map(|n| n.to_lowercase())
         .collect();
     assert_eq!(states, rust_states);
     let phases: Vec<&str> = v["controller_phases"]

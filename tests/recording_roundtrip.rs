@@ -11,7 +11,7 @@ use fesd::replay::{Recording, RecordingEnd, RecordingOpenError};
 use fesd::rt::TickRecord;
 use fesd::telemetry::{
     CdrMessage, CycleMsg, McapRecorder, RecordSink, RecordWriteError, RecorderOptions,
-    SensorRawMsg, SessionInfo, SessionSummary, StateMsg, VecSink,
+    SensorRawMsg, SessionEventKind, SessionInfo, SessionSummary, StateMsg, VecSink,
 };
 
 const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/subject.toml");
@@ -36,7 +36,12 @@ impl RecordSink for Tee<'_> {
         self.mem.write(r)?;
         self.rec.write(r)
     }
-    fn session_event(&mut self, t_ns: u64, kind: &str, msg: &str) -> Result<(), RecordWriteError> {
+    fn session_event(
+        &mut self,
+        t_ns: u64,
+        kind: SessionEventKind,
+        msg: &str,
+    ) -> Result<(), RecordWriteError> {
         self.rec.session_event(t_ns, kind, msg)
     }
     fn finish(&mut self, s: &SessionSummary) -> Result<(), RecordWriteError> {
@@ -68,7 +73,7 @@ fn record(cfg: &Config, duration_s: f64, path: &Path) -> (Vec<TickRecord>, Sessi
     plan.set_duration_s(duration_s).expect("duration");
     let out = fesd::session::simulate(&plan, &mut tee).expect("simulation runs");
     let last_t_ns = tee.mem.records.last().map_or(0, |r| r.t_ns);
-    tee.session_event(last_t_ns, "stop", "test over")
+    tee.session_event(last_t_ns, SessionEventKind::Stop, "test over")
         .expect("event");
     tee.finish(&out.summary).expect("recording closes");
     (tee.mem.records, out.summary)

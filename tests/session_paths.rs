@@ -64,7 +64,11 @@ fn ran(plan: &SessionPlan, path: &Path) {
     let report = session::run(plan, &opts).expect("session starts");
     assert!(report.end.is_some(), "the rt thread ended: {report:?}");
     assert!(report.record_error.is_none(), "{:?}", report.record_error);
-    assert!(report.thread_failure.is_none(), "{:?}", report.thread_failure);
+    assert!(
+        report.thread_failure.is_none(),
+        "{:?}",
+        report.thread_failure
+    );
 }
 
 /// Every message of `topic` in the recording, encoded again: CDR bytes compare NaN fields
@@ -82,7 +86,10 @@ fn encoded<M: CdrMessage>(
 
 fn assert_same_records(config: &str, extra: &[&str], duration_s: f64) {
     let dir = tempfile::tempdir().expect("temporary directory");
-    let name = Path::new(config).file_stem().unwrap().to_string_lossy();
+    let name = Path::new(config)
+        .file_stem()
+        .expect("a file name")
+        .to_string_lossy();
     let mut overrides: Vec<String> = extra.iter().map(|s| (*s).to_string()).collect();
     overrides.push(format!("telemetry.instance={}", unique_instance(&name)));
     let plan = plan_of(config, &overrides, duration_s);
@@ -97,8 +104,8 @@ fn assert_same_records(config: &str, extra: &[&str], duration_s: f64) {
     assert!(sim_states.len() >= ticks, "simulate recorded every tick");
     assert_eq!(run_states.len(), sim_states.len(), "same number of ticks");
     if let Some(i) = (0..sim_states.len()).find(|&i| sim_states[i] != run_states[i]) {
-        let s = sim.collect_states().unwrap();
-        let r = run.collect_states().unwrap();
+        let s = sim.collect_states().expect("states decode");
+        let r = run.collect_states().expect("states decode");
         panic!(
             "first different /fesd/state at tick {i}:\nsimulate {:?}\nrun      {:?}",
             s[i], r[i]
@@ -107,7 +114,11 @@ fn assert_same_records(config: &str, extra: &[&str], duration_s: f64) {
     let cycles = |r: &Recording| encoded(r.cycles().iter().cloned().map(Ok));
     assert_eq!(cycles(&sim), cycles(&run), "/fesd/cycle");
     assert!(!sim.cycles().is_empty() || config.contains("trajectory"));
-    assert_eq!(encoded(sim.samples()), encoded(run.samples()), "/fesd/sensor/raw");
+    assert_eq!(
+        encoded(sim.samples()),
+        encoded(run.samples()),
+        "/fesd/sensor/raw"
+    );
 }
 
 #[test]

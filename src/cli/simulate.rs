@@ -13,7 +13,7 @@ use crate::session::{
     self, Outcome, RecordTarget, RecordedAs, SessionPlan, SimulateOutcome, open_recorder,
     outcome_of_state, unix_now_ns,
 };
-use crate::telemetry::{NullSink, RecordSink};
+use crate::telemetry::{NullSink, RecordSink, SessionEventKind};
 
 pub(super) fn run(args: &SimulateArgs) -> Result<Outcome, AppError> {
     let cfg = load_config(&args.cfg, &[])?;
@@ -45,7 +45,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<Outcome, AppError> {
     }
     let last_t_ns = out.summary.ticks.saturating_sub(1) * plan.period_ns;
     let closed = recorder
-        .session_event(last_t_ns, "stop", &stop_reason(&out))
+        .session_event(last_t_ns, SessionEventKind::Stop, &stop_reason(&out))
         .and_then(|()| recorder.finish(&out.summary));
     if let (Err(e), None) = (&closed, &out.record_error) {
         return Ok(Outcome::Faulted(format!(

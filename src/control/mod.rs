@@ -75,6 +75,30 @@ pub enum ControllerPhase {
     Done = 5,
 }
 
+impl ControllerPhase {
+    /// Every phase with its snake_case name, in value order: the one table of these names.
+    pub const ALL: [(ControllerPhase, &'static str); 6] = [
+        (ControllerPhase::Idle, "idle"),
+        (ControllerPhase::Flexion, "flexion"),
+        (ControllerPhase::Extension, "extension"),
+        (ControllerPhase::Tracking, "tracking"),
+        (ControllerPhase::Pattern, "pattern"),
+        (ControllerPhase::Done, "done"),
+    ];
+
+    /// The phase of a recorded value; `None` for a value no phase has.
+    #[must_use]
+    pub fn from_u8(v: u8) -> Option<Self> {
+        Self::ALL.iter().map(|(p, _)| *p).find(|p| *p as u8 == v)
+    }
+
+    /// The snake_case name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        Self::ALL[self as usize].1
+    }
+}
+
 /// One completed swing cycle (`/fesd/cycle`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct CycleRecord {
@@ -106,6 +130,14 @@ pub mod request_flags {
     pub const BURST_SATURATED: u32 = 1 << 2;
     /// c2c: a restart burst was issued because the swing died out.
     pub const RESTART_BURST: u32 = 1 << 3;
+
+    /// Every flag with its snake_case name, in bit order: the one table of these names.
+    pub const ALL: [(u32, &str); 4] = [
+        (FIS_FALLBACK, "fis_fallback"),
+        (BURST_TOO_SHORT, "burst_too_short"),
+        (BURST_SATURATED, "burst_saturated"),
+        (RESTART_BURST, "restart_burst"),
+    ];
 }
 
 /// A controller's output for one tick: what it would like the stimulator to do.

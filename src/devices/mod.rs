@@ -43,6 +43,18 @@ pub enum SampleStatus {
     ParseError = 5,
 }
 
+impl SampleStatus {
+    /// Every status with its recorded name, in code order: the one table of these names.
+    pub const ALL: [(SampleStatus, &'static str); 6] = [
+        (SampleStatus::Ok, "ok"),
+        (SampleStatus::Rail, "rail"),
+        (SampleStatus::Implausible, "implausible"),
+        (SampleStatus::Stale, "stale"),
+        (SampleStatus::Gap, "gap"),
+        (SampleStatus::ParseError, "parse_error"),
+    ];
+}
+
 /// One goniometer sample as the adapter delivered it (`/fesd/sensor/raw`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]

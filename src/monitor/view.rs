@@ -574,17 +574,18 @@ impl MonitorView {
     }
 }
 
-/// The supervisor state in words (`supervisor_state` of the sample).
+/// The supervisor state in words (`supervisor_state` of the sample): the recorded name
+/// ([`SupervisorState::ALL`]) with spaces, in capitals when it needs the operator's eye.
 #[must_use]
-pub fn supervisor_state_name(v: u8) -> &'static str {
-    use SupervisorState as S;
-    match v {
-        x if x == S::Running as u8 => "running",
-        x if x == S::RampingDown as u8 => "ramping down",
-        x if x == S::Stopped as u8 => "stopped",
-        x if x == S::Faulted as u8 => "FAULTED",
-        x if x == S::EmergencyStopped as u8 => "EMERGENCY STOPPED",
-        _ => "unknown state",
+pub fn supervisor_state_name(v: u8) -> String {
+    let Some(state) = SupervisorState::from_u8(v) else {
+        return "unknown state".to_string();
+    };
+    let words = state.name().replace('_', " ");
+    if supervisor_state_alarming(v) {
+        words.to_uppercase()
+    } else {
+        words
     }
 }
 
@@ -597,16 +598,7 @@ pub fn supervisor_state_alarming(v: u8) -> bool {
 /// The controller phase in words (`controller_phase` of the sample).
 #[must_use]
 pub fn controller_phase_name(v: u8) -> &'static str {
-    use ControllerPhase as P;
-    match v {
-        x if x == P::Idle as u8 => "idle",
-        x if x == P::Flexion as u8 => "flexion",
-        x if x == P::Extension as u8 => "extension",
-        x if x == P::Tracking as u8 => "tracking",
-        x if x == P::Pattern as u8 => "pattern",
-        x if x == P::Done as u8 => "done",
-        _ => "unknown phase",
-    }
+    ControllerPhase::from_u8(v).map_or("unknown phase", ControllerPhase::name)
 }
 
 /// Each latched fault of `flags` in words, one entry per bit, in bit order; the words are
@@ -891,6 +883,11 @@ mod tests {
             supervisor_state_name(SupervisorState::RampingDown as u8),
             "ramping down"
         );
+        assert_eq!(
+            supervisor_state_name(SupervisorState::EmergencyStopped as u8),
+            "EMERGENCY STOPPED"
+        );
+        assert_eq!(supervisor_state_name(9), "unknown state");
         assert!(supervisor_state_alarming(SupervisorState::Faulted as u8));
         assert!(!supervisor_state_alarming(SupervisorState::Stopped as u8));
         assert_eq!(

@@ -60,6 +60,13 @@ pub enum PolicyStop {
 }
 
 impl PolicyStop {
+    /// Every value with its snake_case name, in value order: the one table of these names.
+    pub const ALL: [(PolicyStop, &'static str); 3] = [
+        (PolicyStop::None, "none"),
+        (PolicyStop::SessionEnd, "session_end"),
+        (PolicyStop::RampTimeout, "ramp_timeout"),
+    ];
+
     /// Decode a recorded value (unknown values read as none).
     #[must_use]
     pub fn from_u8(v: u8) -> Self {

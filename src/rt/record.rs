@@ -22,6 +22,13 @@ pub enum OperatorCmd {
 }
 
 impl OperatorCmd {
+    /// Every command with its snake_case name, in value order: the one table of these names.
+    pub const ALL: [(OperatorCmd, &'static str); 3] = [
+        (OperatorCmd::None, "none"),
+        (OperatorCmd::Stop, "stop"),
+        (OperatorCmd::EmergencyStop, "emergency_stop"),
+    ];
+
     /// Decode the value stored in the command cell.
     #[must_use]
     pub fn from_u8(v: u8) -> Self {

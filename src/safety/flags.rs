@@ -219,12 +219,12 @@ impl SafetyEvents {
         ),
         (
             Self::SENSOR_INHIBIT,
-            "sensor_stale",
+            "sensor_inhibit",
             "sensor stale or not delivering yet: no stimulation",
         ),
         (
             Self::FAULT_INHIBIT,
-            "refused_after_end",
+            "fault_inhibit",
             "stimulation requested after a fault, emergency stop or completed stop: refused",
         ),
         (

@@ -34,6 +34,30 @@ pub enum SupervisorState {
     EmergencyStopped = 4,
 }
 
+impl SupervisorState {
+    /// Every state with its snake_case name, in value order: the one table of these names
+    /// (recorded events and schema constants, the session summary, the monitor).
+    pub const ALL: [(SupervisorState, &'static str); 5] = [
+        (SupervisorState::Running, "running"),
+        (SupervisorState::RampingDown, "ramping_down"),
+        (SupervisorState::Stopped, "stopped"),
+        (SupervisorState::Faulted, "faulted"),
+        (SupervisorState::EmergencyStopped, "emergency_stopped"),
+    ];
+
+    /// The state of a recorded value; `None` for a value no state has.
+    #[must_use]
+    pub fn from_u8(v: u8) -> Option<Self> {
+        Self::ALL.iter().map(|(s, _)| *s).find(|s| *s as u8 == v)
+    }
+
+    /// The snake_case name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        Self::ALL[self as usize].1
+    }
+}
+
 /// How a stop was asked for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StopKind {

@@ -29,7 +29,8 @@ use crate::rt::{
 use crate::safety::FaultFlags;
 use crate::telemetry::{
     BridgeCreateError, BridgeSettings, BridgeThread, EventChannel, EventSender, NullSink,
-    RecordSink, RecorderOpenError, RecorderThread, SessionSummary, spawn_bridge, spawn_recorder,
+    RecordSink, RecorderOpenError, RecorderThread, SessionEventKind, SessionSummary, spawn_bridge,
+    spawn_recorder,
 };
 
 use super::drive::{LivePolicy, LoopEnd, StopPolicy, drive};
@@ -228,10 +229,10 @@ pub fn run(plan: &SessionPlan, opts: &RunOptions) -> Result<RunReport, RunError>
     )
     .map_err(RunError::RecorderThread)?;
     for w in &warnings {
-        events.send(0, "rt_setup", w.clone());
+        events.send(0, SessionEventKind::RtSetup, w.clone());
     }
     let rt_line = describe_rt(plan, &rt_problems, process.memory_locked);
-    events.send(0, "session_start", rt_line.clone());
+    events.send(0, SessionEventKind::SessionStart, rt_line.clone());
     announce(plan, devices, &rt_line);
 
     // Devices are open, memory is locked: go.
@@ -536,7 +537,8 @@ impl Watch<'_> {
         };
         self.shared.command(cmd);
         tracing::info!("{name}: {what}");
-        self.events.send(0, "signal", format!("{name}: {what}"));
+        self.events
+            .send(0, SessionEventKind::Signal, format!("{name}: {what}"));
         n
     }
 
@@ -552,8 +554,11 @@ impl Watch<'_> {
             beat.at = now;
             if beat.stalled {
                 beat.stalled = false;
-                self.events
-                    .send(0, "heartbeat", "the rt heartbeat advances again");
+                self.events.send(
+                    0,
+                    SessionEventKind::HeartbeatResumed,
+                    "the rt heartbeat advances again",
+                );
             }
             return;
         }
@@ -576,7 +581,7 @@ impl Watch<'_> {
             now - beat.at
         );
         tracing::error!("{msg}");
-        self.events.send(0, "heartbeat", msg);
+        self.events.send(0, SessionEventKind::Heartbeat, msg);
     }
 
     fn telemetry_failure(
@@ -594,7 +599,7 @@ impl Watch<'_> {
             self.shared.command(OperatorCmd::Stop);
             let msg = "the live interface thread ended during the session (internal error); the session was stopped";
             tracing::error!("{msg}");
-            self.events.send(0, "bridge_failed", msg);
+            self.events.send(0, SessionEventKind::BridgeFailed, msg);
             return Some(msg.to_string());
         }
         None

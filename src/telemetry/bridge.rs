@@ -32,6 +32,7 @@ use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 
 use super::EventSender;
+use super::events::SessionEventKind;
 use super::live::{
     COMMAND_EMERGENCY_STOP, COMMAND_MAX_CLIENTS, COMMAND_STOP, CommandReply, CommandRequest,
     REPLY_ACCEPTED, REPLY_REFUSED_UNKNOWN, REPLY_SESSION_ENDED, STATE_HISTORY,
@@ -448,7 +449,7 @@ fn serve_commands(
             Err(e) => {
                 events.send(
                     0,
-                    "command_error",
+                    SessionEventKind::CommandError,
                     format!("command service receive failed: {e:?}"),
                 );
                 return;
@@ -480,7 +481,7 @@ fn serve_commands(
             ports.notify(event_id::COMMAND_ACCEPTED);
             events.send(
                 0,
-                "operator_command",
+                SessionEventKind::OperatorCommand,
                 format!(
                     "{} from process {} via the command service",
                     command_name(req.code),
@@ -492,7 +493,7 @@ fn serve_commands(
             ports.notify(event_id::COMMAND_REFUSED);
             events.send(
                 0,
-                "command_refused",
+                SessionEventKind::CommandRefused,
                 format!(
                     "refused command code {} ({}) from process {}: {}",
                     req.code,

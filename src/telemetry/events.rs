@@ -21,9 +21,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::control::{ControllerPhase, request_flags};
 use crate::devices::{SampleStatus, SampleVerdict};
-use crate::rt::TickRecord;
-use crate::safety::{FaultFlags, SafetyEvents};
+use crate::rt::{OperatorCmd, PolicyStop, TickRecord};
+use crate::safety::{FaultFlags, SafetyEvents, SupervisorState};
 
 /// Episodes of the same bit closer than this are one episode [ns] (1 s: longer than any
 /// flicker of a clamp at the loop rates of architecture.md §8, shorter than a swing cycle's
@@ -33,71 +34,40 @@ pub const EPISODE_MERGE_GAP_NS: u64 = 1_000_000_000;
 /// Shortest interval between two events of one counter [ns] (1 s of session time).
 pub const COUNTER_EVENT_MIN_INTERVAL_NS: u64 = 1_000_000_000;
 
-/// Controller phases by value (`controller_phase`, `control::ControllerPhase`).
-pub const PHASE_NAMES: &[(u32, &str)] = &[
-    (0, "idle"),
-    (1, "flexion"),
-    (2, "extension"),
-    (3, "tracking"),
-    (4, "pattern"),
-    (5, "done"),
-];
+/// Controller phases by value: [`ControllerPhase::ALL`], the names' one owner.
+pub fn phase_names() -> impl Iterator<Item = (u32, &'static str)> {
+    ControllerPhase::ALL.iter().map(|(p, n)| (*p as u32, *n))
+}
 
-/// Supervisor states by value (`supervisor_state`, `safety::SupervisorState`).
-pub const SUPERVISOR_STATE_NAMES: &[(u32, &str)] = &[
-    (0, "running"),
-    (1, "ramping_down"),
-    (2, "stopped"),
-    (3, "faulted"),
-    (4, "emergency_stopped"),
-];
+/// Supervisor states by value: [`SupervisorState::ALL`], the names' one owner.
+pub fn supervisor_state_names() -> impl Iterator<Item = (u32, &'static str)> {
+    SupervisorState::ALL.iter().map(|(s, n)| (*s as u32, *n))
+}
 
-/// Fault bits (`fault_flags`, `safety::FaultFlags`) by short name.
-pub const FAULT_NAMES: &[(u32, &str)] = &[
-    (FaultFlags::SENSOR_STALE, "sensor_stale"),
-    (FaultFlags::SENSOR_FAULT, "sensor_fault"),
-    (FaultFlags::ANGLE_LIMIT, "angle_limit"),
-    (FaultFlags::BURST_TOO_LONG, "burst_too_long"),
-    (FaultFlags::STIMULATOR, "stimulator"),
-    (FaultFlags::OVERRUN, "overrun"),
-    (FaultFlags::HEARTBEAT, "heartbeat"),
-    (FaultFlags::RECORDER, "recorder"),
-    (FaultFlags::DEADMAN, "deadman"),
-    (FaultFlags::EMERGENCY_STOP, "emergency_stop"),
-];
+/// Fault bits by short name: [`FaultFlags::ALL`], the names' one owner.
+pub fn fault_names() -> impl Iterator<Item = (u32, &'static str)> {
+    FaultFlags::ALL.iter().map(|(bit, n, _)| (*bit, *n))
+}
 
-/// Supervisor event bits (`safety_events`, `safety::SafetyEvents`) by short name.
-pub const SAFETY_EVENT_NAMES: &[(u32, &str)] = &[
-    (SafetyEvents::PW_CLAMPED, "pw_clamped"),
-    (SafetyEvents::CURRENT_CLAMPED, "current_clamped"),
-    (SafetyEvents::CHARGE_CLAMPED, "charge_clamped"),
-    (SafetyEvents::SLEW_LIMITED, "slew_limited"),
-    (SafetyEvents::ANGLE_INHIBIT, "angle_inhibit"),
-    (SafetyEvents::SENSOR_INHIBIT, "sensor_inhibit"),
-    (SafetyEvents::FAULT_INHIBIT, "fault_inhibit"),
-    (SafetyEvents::BELOW_DEVICE_MIN, "below_device_min"),
-    (SafetyEvents::FAULT_LATCHED, "fault_latched"),
-    (SafetyEvents::STOP_REQUESTED, "stop_requested"),
-    (SafetyEvents::EMERGENCY_STOP, "emergency_stop"),
-    (SafetyEvents::STOPPED, "stopped"),
-];
+/// Supervisor event bits by short name: [`SafetyEvents::ALL`], the names' one owner.
+pub fn safety_event_names() -> impl Iterator<Item = (u32, &'static str)> {
+    SafetyEvents::ALL.iter().map(|(bit, n, _)| (*bit, *n))
+}
 
-/// Controller flags (`controller_flags`, `control::request_flags`) by short name.
-pub const CONTROLLER_FLAG_NAMES: &[(u32, &str)] = &[
-    (crate::control::request_flags::FIS_FALLBACK, "fis_fallback"),
-    (
-        crate::control::request_flags::BURST_TOO_SHORT,
-        "burst_too_short",
-    ),
-    (
-        crate::control::request_flags::BURST_SATURATED,
-        "burst_saturated",
-    ),
-    (
-        crate::control::request_flags::RESTART_BURST,
-        "restart_burst",
-    ),
-];
+/// Controller flags by short name: [`request_flags::ALL`], the names' one owner.
+pub fn controller_flag_names() -> impl Iterator<Item = (u32, &'static str)> {
+    request_flags::ALL.iter().copied()
+}
+
+/// Operator commands by value: [`OperatorCmd::ALL`], the names' one owner.
+pub fn operator_names() -> impl Iterator<Item = (u32, &'static str)> {
+    OperatorCmd::ALL.iter().map(|(c, n)| (*c as u32, *n))
+}
+
+/// The loop policy's stop requests by value: [`PolicyStop::ALL`], the names' one owner.
+pub fn policy_stop_names() -> impl Iterator<Item = (u32, &'static str)> {
+    PolicyStop::ALL.iter().map(|(p, n)| (*p as u32, *n))
+}
 
 /// How much an event matters to the person running the session.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -158,11 +128,8 @@ pub const EVENT_JSON_SCHEMA: &str = r#"{
 
 /// Name of value `v` in a table, or `"unknown"`.
 #[must_use]
-pub fn name_of(table: &[(u32, &'static str)], v: u32) -> &'static str {
-    table
-        .iter()
-        .find(|(k, _)| *k == v)
-        .map_or("unknown", |(_, n)| n)
+pub fn name_of(mut table: impl Iterator<Item = (u32, &'static str)>, v: u32) -> &'static str {
+    table.find(|(k, _)| *k == v).map_or("unknown", |(_, n)| n)
 }
 
 /// Description and severity of a supervisor event bit. `None`: not reported as an episode
@@ -195,6 +162,22 @@ fn safety_bit_info(bit: u32) -> Option<(&'static str, Severity)> {
         SafetyEvents::STOP_REQUESTED => ("normal stop: ramping the output down", Info),
         SafetyEvents::EMERGENCY_STOP => ("emergency stop: output set to zero at once", Error),
         SafetyEvents::STOPPED => ("ramp-down finished: output is zero", Info),
+        SafetyEvents::SENSOR_IMPLAUSIBLE => (
+            "stimulation refused: goniometer reading implausible",
+            Warning,
+        ),
+        SafetyEvents::INVALID_REQUEST => (
+            "controller request not a valid number or on an unconfigured channel: treated as off",
+            Warning,
+        ),
+        SafetyEvents::BURST_LIMIT => (
+            "stimulation cut: continuous stimulation reached safety.max_burst_s",
+            Error,
+        ),
+        SafetyEvents::CHANGE_HELD => (
+            "current rise or frequency change held until the next burst",
+            Info,
+        ),
         _ => return None,
     })
 }
@@ -386,7 +369,7 @@ impl EventDeriver {
                     ));
                 }
                 out.push(ev(
-                    format!("fault.{}", name_of(FAULT_NAMES, bit)),
+                    format!("fault.{}", name_of(fault_names(), bit)),
                     Severity::Error,
                     message,
                     1,
@@ -398,8 +381,8 @@ impl EventDeriver {
         self.prev_faults = r.fault_flags;
 
         if r.supervisor_state != self.prev_state {
-            let to = name_of(SUPERVISOR_STATE_NAMES, u32::from(r.supervisor_state));
-            let from = name_of(SUPERVISOR_STATE_NAMES, u32::from(self.prev_state));
+            let to = name_of(supervisor_state_names(), u32::from(r.supervisor_state));
+            let from = name_of(supervisor_state_names(), u32::from(self.prev_state));
             let severity = match r.supervisor_state {
                 3 | 4 => Severity::Error,
                 _ => Severity::Info,
@@ -446,7 +429,7 @@ impl EventDeriver {
                 {
                     let e = &table[bit.trailing_zeros() as usize];
                     out.push(ev(
-                        format!("safety.{}", name_of(SAFETY_EVENT_NAMES, bit)),
+                        format!("safety.{}", name_of(safety_event_names(), bit)),
                         severity,
                         format!("{what} (episode {n}; {} ticks so far)", e.ticks),
                         n,
@@ -468,7 +451,7 @@ impl EventDeriver {
                 {
                     let e = &table[bit.trailing_zeros() as usize];
                     out.push(ev(
-                        format!("controller.{}", name_of(CONTROLLER_FLAG_NAMES, bit)),
+                        format!("controller.{}", name_of(controller_flag_names(), bit)),
                         severity,
                         format!("{what} (episode {n}; {} ticks so far)", e.ticks),
                         n,
@@ -565,13 +548,13 @@ impl EventDeriver {
     #[must_use]
     pub fn totals(&self) -> Vec<(String, u64, u64)> {
         let mut v = Vec::new();
-        for (bit, name) in SAFETY_EVENT_NAMES {
+        for (bit, name) in safety_event_names() {
             let e = &self.safety[bit.trailing_zeros() as usize];
-            if e.ticks > 0 && safety_bit_info(*bit).is_some() {
+            if e.ticks > 0 && safety_bit_info(bit).is_some() {
                 v.push((format!("safety.{name}"), e.episodes, e.ticks));
             }
         }
-        for (bit, name) in CONTROLLER_FLAG_NAMES {
+        for (bit, name) in controller_flag_names() {
             let e = &self.controller[bit.trailing_zeros() as usize];
             if e.ticks > 0 {
                 v.push((format!("controller.{name}"), e.episodes, e.ticks));
@@ -610,22 +593,79 @@ fn for_each_bit(mut bits: u32, mut f: impl FnMut(u32)) {
     }
 }
 
-/// A session-level event (`session.<kind>`); `kind` starting with `warn` makes a warning,
-/// with `error` or `fault` an error, anything else is informational.
+/// What a session-level event is about: `session.<tag>` in `/fesd/event`. Session events
+/// are the ones no tick record carries; their tags are recorded, so they may be added to but
+/// never renamed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionEventKind {
+    /// The recording opened: subject, rate, controller and devices (first event).
+    Start,
+    /// The loop started, with its real-time set-up in one line.
+    SessionStart,
+    /// A real-time set-up step that did not succeed (the session runs best effort).
+    RtSetup,
+    /// A signal reached the process and what it did.
+    Signal,
+    /// The rt heartbeat stalled and main sent the device's Stop itself.
+    Heartbeat,
+    /// The rt heartbeat advances again after a stall.
+    HeartbeatResumed,
+    /// The live interface thread ended during the session.
+    BridgeFailed,
+    /// An operator command accepted over the command service.
+    OperatorCommand,
+    /// An operator command refused.
+    CommandRefused,
+    /// The command service could not be read.
+    CommandError,
+    /// Why the session stopped.
+    Stop,
+    /// The session ended, with its summary in one line (last event).
+    End,
+}
+
+impl SessionEventKind {
+    /// Every kind with its recorded tag and severity.
+    pub const ALL: [(SessionEventKind, &'static str, Severity); 12] = [
+        (Self::Start, "start", Severity::Info),
+        (Self::SessionStart, "session_start", Severity::Info),
+        (Self::RtSetup, "rt_setup", Severity::Warning),
+        (Self::Signal, "signal", Severity::Info),
+        (Self::Heartbeat, "heartbeat", Severity::Error),
+        (
+            Self::HeartbeatResumed,
+            "heartbeat_resumed",
+            Severity::Warning,
+        ),
+        (Self::BridgeFailed, "bridge_failed", Severity::Warning),
+        (Self::OperatorCommand, "operator_command", Severity::Info),
+        (Self::CommandRefused, "command_refused", Severity::Warning),
+        (Self::CommandError, "command_error", Severity::Warning),
+        (Self::Stop, "stop", Severity::Info),
+        (Self::End, "end", Severity::Info),
+    ];
+
+    /// The recorded tag (after `session.`).
+    #[must_use]
+    pub fn tag(self) -> &'static str {
+        Self::ALL[self as usize].1
+    }
+
+    /// How much it matters.
+    #[must_use]
+    pub fn severity(self) -> Severity {
+        Self::ALL[self as usize].2
+    }
+}
+
+/// A session-level event of `kind`.
 #[must_use]
-pub fn session_event(tick: u64, t_ns: u64, kind: &str, message: &str) -> Event {
-    let severity = if kind.starts_with("warn") {
-        Severity::Warning
-    } else if kind.starts_with("error") || kind.starts_with("fault") {
-        Severity::Error
-    } else {
-        Severity::Info
-    };
+pub fn session_event(tick: u64, t_ns: u64, kind: SessionEventKind, message: &str) -> Event {
     Event {
         t_ns,
         tick,
-        kind: format!("session.{kind}"),
-        severity,
+        kind: format!("session.{}", kind.tag()),
+        severity: kind.severity(),
         message: message.to_string(),
         count: 1,
         total: 0,
@@ -650,31 +690,39 @@ mod tests {
     }
 
     #[test]
-    fn name_tables_match_the_enums() {
-        for (v, s) in [
-            (ControllerPhase::Idle, "idle"),
-            (ControllerPhase::Flexion, "flexion"),
-            (ControllerPhase::Extension, "extension"),
-            (ControllerPhase::Tracking, "tracking"),
-            (ControllerPhase::Pattern, "pattern"),
-            (ControllerPhase::Done, "done"),
-        ] {
-            assert_eq!(name_of(PHASE_NAMES, v as u32), s);
-        }
-        for (v, s) in [
-            (SupervisorState::Running, "running"),
-            (SupervisorState::RampingDown, "ramping_down"),
-            (SupervisorState::Stopped, "stopped"),
-            (SupervisorState::Faulted, "faulted"),
-            (SupervisorState::EmergencyStopped, "emergency_stopped"),
-        ] {
-            assert_eq!(name_of(SUPERVISOR_STATE_NAMES, v as u32), s);
-        }
-        assert_eq!(FAULT_NAMES.len(), 10);
-        assert_eq!(SAFETY_EVENT_NAMES.len(), 12);
-        // every fault bit has a description in fesd::safety::fault_message
-        for (bit, _) in FAULT_NAMES {
-            assert_ne!(crate::safety::fault_message(*bit), "no fault");
+    fn recorded_names_come_from_their_owners_and_never_move() {
+        // Recordings made so far hold these names: they may be added to, never changed.
+        assert_eq!(
+            name_of(phase_names(), ControllerPhase::Extension as u32),
+            "extension"
+        );
+        assert_eq!(
+            name_of(
+                supervisor_state_names(),
+                SupervisorState::RampingDown as u32
+            ),
+            "ramping_down"
+        );
+        assert_eq!(name_of(fault_names(), FaultFlags::OVERRUN), "overrun");
+        assert_eq!(name_of(fault_names(), FaultFlags::GONIOMETER), "goniometer");
+        assert_eq!(
+            name_of(safety_event_names(), SafetyEvents::SENSOR_INHIBIT),
+            "sensor_inhibit"
+        );
+        assert_eq!(
+            name_of(safety_event_names(), SafetyEvents::FAULT_INHIBIT),
+            "fault_inhibit"
+        );
+        assert_eq!(name_of(operator_names(), 2), "emergency_stop");
+        assert_eq!(name_of(policy_stop_names(), 1), "session_end");
+        assert_eq!(name_of(fault_names(), 1 << 30), "unknown");
+        // every supervisor event bit but fault_latched (reported per fault) is an episode
+        for (bit, name) in safety_event_names() {
+            assert_eq!(
+                safety_bit_info(bit).is_none(),
+                bit == SafetyEvents::FAULT_LATCHED,
+                "{name}"
+            );
         }
     }
 
@@ -785,7 +833,7 @@ mod tests {
 
     #[test]
     fn event_json_matches_its_schema_fields() {
-        let e = session_event(7, 70, "warning_rt", "best effort");
+        let e = session_event(7, 70, SessionEventKind::RtSetup, "best effort");
         let v = serde_json::to_value(&e).expect("serialisable");
         let schema: serde_json::Value =
             serde_json::from_str(EVENT_JSON_SCHEMA).expect("schema is JSON");
@@ -796,6 +844,19 @@ mod tests {
             props.keys().collect::<Vec<_>>()
         );
         assert_eq!(e.severity, Severity::Warning);
-        assert_eq!(e.kind, "session.warning_rt");
+        assert_eq!(e.kind, "session.rt_setup");
+    }
+
+    #[test]
+    fn session_event_kinds_are_in_declaration_order_with_unique_tags() {
+        let mut tags = Vec::new();
+        for (i, (kind, tag, _)) in SessionEventKind::ALL.iter().enumerate() {
+            assert_eq!(*kind as usize, i, "{tag}");
+            assert_eq!(kind.tag(), *tag);
+            tags.push(*tag);
+        }
+        tags.sort_unstable();
+        tags.dedup();
+        assert_eq!(tags.len(), SessionEventKind::ALL.len());
     }
 }

@@ -19,10 +19,11 @@
 
 use super::cdr::{CdrError, CdrField, CdrReader, CdrWriter, put_byte_seq};
 use super::events::{
-    CONTROLLER_FLAG_NAMES, FAULT_NAMES, PHASE_NAMES, SAFETY_EVENT_NAMES, SUPERVISOR_STATE_NAMES,
+    controller_flag_names, fault_names, operator_names, phase_names, policy_stop_names,
+    safety_event_names, supervisor_state_names,
 };
 use crate::control::CycleRecord;
-use crate::devices::{Frame, GonioFault, RawSample, SampleVerdict, StimFault};
+use crate::devices::{Frame, GonioFault, RawSample, SampleStatus, SampleVerdict, StimFault};
 use crate::rt::TickRecord;
 
 /// Topic of the per-tick state.
@@ -122,45 +123,41 @@ macro_rules! cdr_message {
     };
 }
 
-fn named(ty: &'static str, prefix: &str, names: &[(u32, &str)]) -> Vec<SchemaConstant> {
+fn named<'a>(
+    ty: &'static str,
+    prefix: &str,
+    names: impl IntoIterator<Item = (u32, &'a str)>,
+) -> Vec<SchemaConstant> {
     names
-        .iter()
+        .into_iter()
         .map(|(v, n)| {
             (
                 ty,
                 format!("{prefix}{}", n.to_ascii_uppercase().replace('-', "_")),
-                u64::from(*v),
+                u64::from(v),
             )
         })
         .collect()
 }
 
 fn state_constants() -> Vec<SchemaConstant> {
-    let mut c = named("uint8", "PHASE_", PHASE_NAMES);
-    c.extend(named("uint8", "SUPERVISOR_", SUPERVISOR_STATE_NAMES));
-    c.extend(named(
-        "uint8",
-        "OPERATOR_",
-        &[(0, "none"), (1, "stop"), (2, "emergency_stop")],
-    ));
-    c.extend(named("uint32", "FAULT_", FAULT_NAMES));
-    c.extend(named("uint32", "SAFETY_", SAFETY_EVENT_NAMES));
-    c.extend(named("uint32", "CONTROLLER_FLAG_", CONTROLLER_FLAG_NAMES));
-    c.extend(named(
-        "uint8",
-        "POLICY_",
-        &[(0, "none"), (1, "session_end"), (2, "ramp_timeout")],
-    ));
+    let mut c = named("uint8", "PHASE_", phase_names());
+    c.extend(named("uint8", "SUPERVISOR_", supervisor_state_names()));
+    c.extend(named("uint8", "OPERATOR_", operator_names()));
+    c.extend(named("uint32", "FAULT_", fault_names()));
+    c.extend(named("uint32", "SAFETY_", safety_event_names()));
+    c.extend(named("uint32", "CONTROLLER_FLAG_", controller_flag_names()));
+    c.extend(named("uint8", "POLICY_", policy_stop_names()));
     let stim: Vec<(u32, &str)> = StimFault::ALL
         .iter()
         .map(|f| (u32::from(f.code()), f.name()))
         .collect();
-    c.extend(named("uint8", "STIM_FAULT_", &stim));
+    c.extend(named("uint8", "STIM_FAULT_", stim));
     let gonio: Vec<(u32, &str)> = GonioFault::ALL
         .iter()
         .map(|f| (u32::from(f.code()), f.name()))
         .collect();
-    c.extend(named("uint8", "GONIO_FAULT_", &gonio));
+    c.extend(named("uint8", "GONIO_FAULT_", gonio));
     c
 }
 
@@ -324,23 +321,14 @@ impl CycleMsg {
 }
 
 fn sample_constants() -> Vec<SchemaConstant> {
-    let mut c = named(
-        "uint8",
-        "STATUS_",
-        &[
-            (0, "ok"),
-            (1, "rail"),
-            (2, "implausible"),
-            (3, "stale"),
-            (4, "gap"),
-            (5, "parse_error"),
-        ],
-    );
-    let verdicts: Vec<(u32, &str)> = SampleVerdict::ALL
+    let statuses = SampleStatus::ALL
         .iter()
-        .map(|(v, n)| (u32::from(*v as u8), *n))
-        .collect();
-    c.extend(named("uint8", "VERDICT_", &verdicts));
+        .map(|(s, n)| (u32::from(*s as u8), *n));
+    let mut c = named("uint8", "STATUS_", statuses);
+    let verdicts = SampleVerdict::ALL
+        .iter()
+        .map(|(v, n)| (u32::from(*v as u8), *n));
+    c.extend(named("uint8", "VERDICT_", verdicts));
     c
 }
 

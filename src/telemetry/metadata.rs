@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::utc_stamp;
 use crate::telemetry::SessionSummary;
 
-use super::events::{FAULT_NAMES, SUPERVISOR_STATE_NAMES, name_of};
+use super::events::{fault_names, name_of, supervisor_state_names};
 
 /// Name of the metadata record written when the recording opens.
 pub const SESSION_METADATA: &str = "fesd.session";
@@ -187,15 +187,18 @@ pub fn summary_metadata(
             flatten(&k, &v, &mut m);
         }
     }
-    let names: Vec<&str> = FAULT_NAMES
-        .iter()
+    let names: Vec<&str> = fault_names()
         .filter(|(bit, _)| summary.fault_flags & bit != 0)
-        .map(|(_, n)| *n)
+        .map(|(_, n)| n)
         .collect();
     m.insert("fault_names".to_string(), names.join(","));
     m.insert(
         "supervisor_state_name".to_string(),
-        name_of(SUPERVISOR_STATE_NAMES, u32::from(summary.supervisor_state)).to_string(),
+        name_of(
+            supervisor_state_names(),
+            u32::from(summary.supervisor_state),
+        )
+        .to_string(),
     );
     m.insert("text".to_string(), summary.to_string());
     for (k, v) in extra {

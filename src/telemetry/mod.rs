@@ -22,7 +22,7 @@ mod summary;
 
 pub use bridge::{BridgeCreateError, BridgeReport, BridgeSettings, BridgeThread, spawn_bridge};
 pub use command_client::{CommandClient, CommandSendError};
-pub use events::{Event, Severity};
+pub use events::{Event, SessionEventKind, Severity};
 pub use live::StateSample;
 pub use mcap_writer::Compression;
 pub use messages::{CdrMessage, CycleMsg, SensorRawMsg, StateMsg, StimFrameMsg};

@@ -39,6 +39,7 @@ use std::fs::{File, OpenOptions};
 use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
 
+use super::events::SessionEventKind;
 use super::events::{EVENT_JSON_SCHEMA, Event, EventDeriver, session_event};
 use super::mcap_writer::{ChunkOptions, Compression, McapFileWriter};
 use super::messages::{
@@ -234,7 +235,7 @@ impl McapRecorder {
         let start = session_event(
             0,
             0,
-            "start",
+            SessionEventKind::Start,
             &format!(
                 "session started: subject {}, {} at {} Hz, controller {}, goniometer {}, stimulator {}",
                 info.provenance.subject_id,
@@ -352,13 +353,13 @@ impl McapRecorder {
         let end = session_event(
             tick,
             t_ns,
-            "end",
+            SessionEventKind::End,
             &format!(
                 "session ended after {:.2} s: {} cycles, supervisor {}, {}",
                 summary.duration_s,
                 summary.cycles.len(),
                 super::events::name_of(
-                    super::events::SUPERVISOR_STATE_NAMES,
+                    super::events::supervisor_state_names(),
                     u32::from(summary.supervisor_state)
                 ),
                 crate::safety::fault_message(summary.fault_flags)
@@ -437,7 +438,7 @@ impl RecordSink for McapRecorder {
     fn session_event(
         &mut self,
         t_ns: u64,
-        kind: &str,
+        kind: SessionEventKind,
         message: &str,
     ) -> Result<(), RecordWriteError> {
         self.check_usable()?;

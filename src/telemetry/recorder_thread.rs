@@ -18,6 +18,7 @@ use std::time::Duration;
 
 use crossbeam_channel::{Receiver, Sender, TryRecvError, unbounded};
 
+use super::events::SessionEventKind;
 use super::{RecordSink, RecordWriteError, SessionSummary};
 use crate::rt::RtShared;
 use crate::rt::TickRecord;
@@ -33,8 +34,8 @@ pub const RECORDER_POLL: Duration = Duration::from_millis(5);
 pub struct SessionEvent {
     /// Session time [ns] (0 before the loop started).
     pub t_ns: u64,
-    /// Short snake_case tag (`signal`, `operator_command`, `command_refused`, ...).
-    pub kind: &'static str,
+    /// What it is about.
+    pub kind: SessionEventKind,
     /// One line for a person.
     pub message: String,
 }
@@ -87,7 +88,7 @@ impl EventChannel {
 impl EventSender {
     /// Queue an event for the recording. Never blocks; a recorder that has already ended
     /// simply does not receive it.
-    pub fn send(&self, t_ns: u64, kind: &'static str, message: impl Into<String>) {
+    pub fn send(&self, t_ns: u64, kind: SessionEventKind, message: impl Into<String>) {
         let _ = self.tx.send(Ctl::Event(SessionEvent {
             t_ns,
             kind,
@@ -287,7 +288,12 @@ mod tests {
             }
             v.write(r)
         }
-        fn session_event(&mut self, t: u64, k: &str, m: &str) -> Result<(), RecordWriteError> {
+        fn session_event(
+            &mut self,
+            t: u64,
+            k: SessionEventKind,
+            m: &str,
+        ) -> Result<(), RecordWriteError> {
             let mut v = self
                 .inner
                 .lock()
@@ -312,7 +318,9 @@ mod tests {
         let shared = Arc::new(RtShared::new());
         let (tx, rx) = bounded(64);
         let events = EventChannel::new();
-        events.sender().send(0, "signal", "SIGTERM: normal stop");
+        events
+            .sender()
+            .send(0, SessionEventKind::Signal, "SIGTERM: normal stop");
         let rec = spawn_recorder(
             Box::new(sink),
             rx,
@@ -351,7 +359,7 @@ mod tests {
         let v = inner.lock().expect("lock");
         assert_eq!(v.records.len(), 500);
         assert_eq!(v.events.len(), 1);
-        assert_eq!(v.events[0].1, "signal");
+        assert_eq!(v.events[0].1, SessionEventKind::Signal);
         let s = v.summary.as_ref().expect("finish called");
         assert_eq!((s.ticks, s.overruns), (500, 7));
     }

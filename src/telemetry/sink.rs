@@ -2,6 +2,7 @@
 //! (copper's `WriteStream`). The MCAP recorder implements it; so do the test sinks.
 
 use super::SessionSummary;
+use super::events::SessionEventKind;
 use crate::rt::TickRecord;
 
 /// Why a record could not be written.
@@ -18,11 +19,11 @@ pub trait RecordSink {
     /// Take one tick's record.
     fn write(&mut self, r: &TickRecord) -> Result<(), RecordWriteError>;
     /// A session-level event that no record carries (start, stop reason, operator command
-    /// source, set-up warnings). `kind` is a short snake_case tag.
+    /// source, set-up warnings).
     fn session_event(
         &mut self,
         _t_ns: u64,
-        _kind: &str,
+        _kind: SessionEventKind,
         _message: &str,
     ) -> Result<(), RecordWriteError> {
         Ok(())
@@ -49,7 +50,7 @@ pub struct VecSink {
     /// The records, in order.
     pub records: Vec<TickRecord>,
     /// Session events as (t_ns, kind, message).
-    pub events: Vec<(u64, String, String)>,
+    pub events: Vec<(u64, SessionEventKind, String)>,
     /// The summary passed to `finish`.
     pub summary: Option<SessionSummary>,
 }
@@ -63,11 +64,10 @@ impl RecordSink for VecSink {
     fn session_event(
         &mut self,
         t_ns: u64,
-        kind: &str,
+        kind: SessionEventKind,
         message: &str,
     ) -> Result<(), RecordWriteError> {
-        self.events
-            .push((t_ns, kind.to_string(), message.to_string()));
+        self.events.push((t_ns, kind, message.to_string()));
         Ok(())
     }
 

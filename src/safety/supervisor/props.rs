@@ -720,7 +720,7 @@ fn generated_sessions_reach_every_situation_the_properties_talk_about() {
         "fault emergency_stop",
         "fault burst_too_long",
         "fault external latch",
-        "refused_after_end",
+        "fault_inhibit",
     ] {
         assert!(
             seen.get(situation).copied().unwrap_or(0) > 0,
