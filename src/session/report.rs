@@ -115,6 +115,7 @@ pub fn loop_figures(plan: &SessionPlan, stats: &LoopStats) -> SessionSummary {
         latency: (stats.latency.count() > 0).then(|| stats.latency.summary()),
         exec: (stats.exec.count() > 0).then(|| stats.exec.summary()),
         skipped_periods: stats.skipped_periods,
+        longest_stall_ms: stats.longest_stall_ns as f64 * 1e-6,
         live_dropped_records: sat_u32(stats.live_drops),
         ..SessionSummary::new(period_s)
     }

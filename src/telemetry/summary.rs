@@ -39,6 +39,9 @@ pub struct SessionSummary {
     pub exec: Option<LatencySummary>,
     /// Deadlines skipped after overruns.
     pub skipped_periods: u64,
+    /// Longest time between two completed ticks [ms] (the figure `rt.stall_fault_ms` bounds;
+    /// one period when the loop never stalled; 0 when unknown, e.g. in `simulate`).
+    pub longest_stall_ms: f64,
     /// Records dropped by a full live (bridge) queue; the recording is unaffected.
     pub live_dropped_records: u32,
     /// Why the session ended, in a few words (empty when not known, e.g. in `simulate`).
@@ -149,6 +152,9 @@ impl fmt::Display for SessionSummary {
             "overruns: {}, missed deadlines: {}, dropped records: {}, faults: {:#06x}",
             self.overruns, self.missed_deadlines, self.dropped_records, self.fault_flags
         )?;
+        if self.longest_stall_ms > 0.0 {
+            write!(f, ", longest stall: {:.1} ms", self.longest_stall_ms)?;
+        }
         if self.skipped_periods > 0 || self.live_dropped_records > 0 {
             write!(
                 f,
