@@ -14,6 +14,7 @@
 //! * [`session`] — the session plan and the one loop `run`, `simulate` and replay drive;
 //! * [`replay`] — reading recordings and stepping them lock-step;
 //! * [`monitor`] — the operator's live view of a running session (`fesd monitor`);
+//! * [`report`] — the session page of a recording, SVG or PNG (`fesd report`);
 //! * [`cli`] — the command line; the only place that prints or chooses an exit code.
 //!
 //! # Layering
@@ -32,7 +33,8 @@
 //! layer 7: telemetry
 //! layer 8: session
 //! layer 9: replay monitor
-//! layer 10: cli
+//! layer 10: report
+//! layer 11: cli
 //! ```
 //!
 //! Angle convention everywhere: knee flexion angle in degrees, 0 = full extension, about 90 =
@@ -46,6 +48,7 @@ pub mod fuzzy;
 pub mod model;
 pub mod monitor;
 pub mod replay;
+pub mod report;
 pub mod rt;
 pub mod safety;
 pub mod session;

@@ -8,6 +8,7 @@ mod check;
 mod fis;
 mod log;
 mod monitor;
+mod report;
 mod run;
 mod run_report;
 mod simulate;
@@ -19,6 +20,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use crate::config::{Config, ConfigError};
+use crate::report::ReportError;
 pub use crate::session::Outcome;
 use crate::session::{PlanError, RunError, SimulateError};
 use crate::telemetry::RecorderOpenError;
@@ -67,6 +69,8 @@ pub enum Command {
     Stop(StopArgs),
     /// Live view of a running session; space sends STOP, E an emergency stop.
     Monitor(MonitorArgs),
+    /// The session page of a recording as SVG or PNG (angle, stimulation, cycles, events).
+    Report(report::ReportArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -154,6 +158,9 @@ pub enum AppError {
     /// A recording that could not be created.
     #[error("{0}")]
     Recording(#[from] RecorderOpenError),
+    /// A report that could not be made.
+    #[error("{0}")]
+    Report(#[from] ReportError),
     /// Wrong usage (missing argument, bad combination, unusable output path).
     #[error("{0}")]
     Usage(String),
@@ -177,6 +184,8 @@ impl AppError {
             AppError::Simulate(SimulateError::NoDuration) => EXIT_USAGE,
             AppError::Recording(RecorderOpenError::Write { .. }) => EXIT_FAULT,
             AppError::Recording(_) => EXIT_USAGE,
+            AppError::Report(ReportError::Draw(_) | ReportError::Write { .. }) => EXIT_FAULT,
+            AppError::Report(_) => EXIT_USAGE,
             AppError::Run(_) | AppError::Simulate(_) | AppError::Runtime(_) => EXIT_FAULT,
         }
     }
@@ -237,6 +246,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Run(args)) => run::run(&args),
         Some(Command::Stop(args)) => stop::run(&args),
         Some(Command::Monitor(args)) => monitor::run(&args),
+        Some(Command::Report(args)) => report::run(&args),
         None => run::run(&cli.run),
     }
 }
