@@ -8,6 +8,7 @@ mod check;
 mod fis;
 mod log;
 mod monitor;
+mod replay;
 mod run;
 mod run_report;
 mod simulate;
@@ -67,6 +68,8 @@ pub enum Command {
     Stop(StopArgs),
     /// Live view of a running session; space sends STOP, E an emergency stop.
     Monitor(MonitorArgs),
+    /// Replay a recording through the same loop and compare every output bit for bit.
+    Replay(replay::ReplayArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -237,6 +240,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Run(args)) => run::run(&args),
         Some(Command::Stop(args)) => stop::run(&args),
         Some(Command::Monitor(args)) => monitor::run(&args),
+        Some(Command::Replay(args)) => replay::run(&args),
         None => run::run(&cli.run),
     }
 }

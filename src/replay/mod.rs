@@ -19,7 +19,13 @@
 //! ```
 
 mod recording;
+mod stream;
+mod verify;
 
 pub use recording::{
     Messages, Recording, RecordingEnd, RecordingOpenError, RecordingReadError, SessionMeta, TOPICS,
+};
+pub use stream::{RECORD_LENGTH_LIMIT, RecordedTick, TickReadError, TickStream};
+pub use verify::{
+    Divergence, ReplayClock, ReplayError, VerifyOutcome, replay_config, replay_plan, verify,
 };

@@ -181,7 +181,10 @@ pub struct SessionMeta {
 }
 
 impl SessionMeta {
-    fn parse(path: &Path, m: BTreeMap<String, String>) -> Result<Self, RecordingOpenError> {
+    pub(super) fn parse(
+        path: &Path,
+        m: BTreeMap<String, String>,
+    ) -> Result<Self, RecordingOpenError> {
         let bad = |key: &str, reason: String| RecordingOpenError::BadMetadata {
             path: path.to_path_buf(),
             key: key.to_string(),

@@ -114,6 +114,20 @@ pub struct TelemetryPlan {
 impl SessionPlan {
     /// The plan of a validated configuration.
     pub fn new(cfg: &Config) -> Result<Self, PlanError> {
+        Self::build(cfg, &[])
+    }
+
+    /// The plan of a recorded configuration: a rule base named in `recorded` (by its key,
+    /// `controller.fis`) is parsed from the recorded text, not read from disk, so a replay
+    /// runs the rules the session ran even when the file has changed or is gone since.
+    pub fn with_recorded_rule_bases(
+        cfg: &Config,
+        recorded: &[RuleBaseText],
+    ) -> Result<Self, PlanError> {
+        Self::build(cfg, recorded)
+    }
+
+    fn build(cfg: &Config, recorded: &[RuleBaseText]) -> Result<Self, PlanError> {
         let caps = DeviceCaps::for_kind(cfg.stimulator.kind)?;
         let rate_hz = cfg.loop_.rate_hz;
         let period_ns = cfg.loop_.period_ns();
@@ -127,7 +141,7 @@ impl SessionPlan {
             },
         )?;
         let leg = leg_plan(cfg);
-        let (controller, rule_bases) = controller_plan(cfg, &leg)?;
+        let (controller, rule_bases) = controller_plan(cfg, &leg, recorded)?;
         let mut plan = Self {
             subject_id: cfg.subject.id.clone(),
             rate_hz,
@@ -241,6 +255,7 @@ fn stall_fault_ns(cfg: &Config) -> u64 {
 fn controller_plan(
     cfg: &Config,
     leg: &LegPlan,
+    recorded: &[RuleBaseText],
 ) -> Result<(ControllerPlan, Vec<RuleBaseText>), PlanError> {
     let slot = cfg.quadriceps_slot();
     let c = &cfg.controller;
@@ -261,7 +276,7 @@ fn controller_plan(
             Vec::new(),
         ),
         ControllerKind::C2c => {
-            let (rules, text) = load_rules(cfg, C2C_DEFAULT_FIS, C2C_BUILTIN_NAME, None)?;
+            let (rules, text) = load_rules(cfg, C2C_DEFAULT_FIS, C2C_BUILTIN_NAME, None, recorded)?;
             let params = C2cParams {
                 target_deg: c.target_deg,
                 burst_pw_us: c.burst_pw_us,
@@ -282,6 +297,7 @@ fn controller_plan(
                 TRAJECTORY_DEFAULT_FIS,
                 TRAJECTORY_BUILTIN_NAME,
                 weights.as_deref(),
+                recorded,
             )?;
             let params = TrajectoryParams {
                 swing: natural_swing(cfg, leg)?,
@@ -303,23 +319,36 @@ const C2C_BUILTIN_NAME: &str = "<built-in config/fis/c2c-default.fis>";
 /// How the built-in trajectory rule base is named in messages and recordings.
 const TRAJECTORY_BUILTIN_NAME: &str = "<built-in config/fis/trajectory-default.fis>";
 
-/// The controller's rule base: the user's `controller.fis` or the built-in one, read, parsed
-/// and checked, with its text for the recording.
+/// The key under which the controller's rule base is recorded.
+const CONTROLLER_FIS_KEY: &str = "controller.fis";
+
+/// The controller's rule base: the recorded text when `recorded` has one, else the user's
+/// `controller.fis` or the built-in one, read, parsed and checked, with its text for the
+/// recording.
 fn load_rules(
     cfg: &Config,
     builtin: &str,
     builtin_name: &str,
     weights: Option<&[f64]>,
+    recorded: &[RuleBaseText],
 ) -> Result<(Fis, RuleBaseText), PlanError> {
     let rb = |message: String| ControllerBuildError::RuleBase { message };
-    let (fis, name, text) = match cfg.controller_fis_path() {
-        Some(path) => {
+    let from_recording = recorded.iter().find(|r| r.key == CONTROLLER_FIS_KEY);
+    let (fis, name, text) = match (from_recording, cfg.controller_fis_path()) {
+        (Some(r), _) => {
+            let path = std::path::Path::new(&r.name);
+            let format = crate::fuzzy::detect_format(path, r.text.as_bytes());
+            let fis = crate::fuzzy::parse_as(format, r.text.as_bytes(), &r.name)
+                .map_err(|e| rb(e.to_string()))?;
+            (fis, r.name.clone(), r.text.clone())
+        }
+        (None, Some(path)) => {
             let (fis, bytes) =
                 crate::fuzzy::load_path_with_bytes(&path).map_err(|e| rb(e.to_string()))?;
             let text = String::from_utf8_lossy(&bytes).into_owned();
             (fis, path.display().to_string(), text)
         }
-        None => {
+        (None, None) => {
             let fis =
                 crate::fuzzy::parse_fis(builtin, builtin_name).map_err(|e| rb(e.to_string()))?;
             (fis, builtin_name.to_string(), builtin.to_string())
@@ -329,7 +358,7 @@ fn load_rules(
     Ok((
         fis,
         RuleBaseText {
-            key: "controller.fis".to_string(),
+            key: CONTROLLER_FIS_KEY.to_string(),
             name,
             text,
         },
