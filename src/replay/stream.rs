@@ -246,7 +246,7 @@ impl TickStream {
                         self.end = Some(self.truncated("the file ends inside a record"));
                         return Ok(None);
                     }
-                    let want = need.max(READ_BYTES).min(RECORD_LENGTH_LIMIT);
+                    let want = need.clamp(READ_BYTES, RECORD_LENGTH_LIMIT);
                     let buf = self.reader.insert(want);
                     let n = match read_full(&mut self.file, buf) {
                         Ok(n) => n,
