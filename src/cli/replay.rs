@@ -76,7 +76,9 @@ pub(super) fn run(args: &ReplayArgs) -> Result<Outcome, AppError> {
     }
     let started = Instant::now();
     let out = replay::verify(&args.recording, &args.set).map_err(|e| match e {
-        replay::ReplayError::Open(e) => AppError::Input(e.to_string()),
+        e @ (replay::ReplayError::Open(_) | replay::ReplayError::NoTicks { .. }) => {
+            AppError::Input(e.to_string())
+        }
         replay::ReplayError::Config(e) => AppError::Config(e),
         replay::ReplayError::Plan(e) => AppError::Plan(e),
     })?;

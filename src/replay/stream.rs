@@ -48,6 +48,9 @@ pub struct RecordedTick {
     pub verdicts: [u8; crate::devices::SAMPLES_PER_TICK],
     /// The swing cycle that completed on this tick, if any.
     pub cycle: Option<CycleMsg>,
+    /// False for the last tick before a cut or damage when it has no cycle: its cycle, written
+    /// after its state, may be in the part that was lost.
+    pub cycle_known: bool,
 }
 
 /// Why a recorded tick could not be read.
@@ -177,12 +180,16 @@ impl TickStream {
         let mut verdicts = [0u8; crate::devices::SAMPLES_PER_TICK];
         let mut state: Option<StateMsg> = None;
         let mut cycle = None;
+        let mut at_end = false;
         loop {
             let msg = match self.pending.take() {
                 Some(m) => m,
                 None => match self.next_msg()? {
                     Some(m) => m,
-                    None => break,
+                    None => {
+                        at_end = true;
+                        break;
+                    }
                 },
             };
             match msg {
@@ -210,10 +217,12 @@ impl TickStream {
                 }
             }
         }
+        let cut = at_end && !matches!(self.end, Some(RecordingEnd::Complete));
         Ok(state.map(|state| RecordedTick {
             state,
             samples,
             verdicts,
+            cycle_known: cycle.is_some() || !cut,
             cycle,
         }))
     }
@@ -230,10 +239,11 @@ impl TickStream {
                     return Ok(None);
                 }
                 Some(Err(e)) => {
-                    let reason = if self.eof {
-                        format!("the file ends inside a record ({e})")
-                    } else {
-                        e.to_string()
+                    let reason = match e {
+                        mcap::McapError::UnexpectedEof => {
+                            "the file ends inside a record".to_string()
+                        }
+                        e => format!("a damaged record ({e})"),
                     };
                     self.end = Some(self.truncated(&reason));
                     return Ok(None);

@@ -58,6 +58,14 @@ pub enum ReplayError {
     /// The recorded configuration cannot become a session.
     #[error("{0}")]
     Plan(#[from] PlanError),
+    /// Not one complete tick could be read.
+    #[error("{} holds no complete tick to replay: reading ended {end}", path.display())]
+    NoTicks {
+        /// The file.
+        path: PathBuf,
+        /// How reading ended.
+        end: String,
+    },
 }
 
 /// The first difference between the recording and its replay.
@@ -387,6 +395,8 @@ fn compare(t: &RecordedTick, rec: &TickRecord) -> Option<Divergence> {
     match (&t.cycle, &replayed_cycle) {
         (Some(a), Some(b)) => compare_cycles(&mut d, a, b),
         (None, None) => {}
+        // The recording was cut right after this tick's state: its cycle may be lost.
+        (None, Some(_)) if !t.cycle_known => {}
         (a, b) => {
             let show = |c: &Option<CycleMsg>| {
                 c.as_ref()
@@ -518,6 +528,16 @@ pub fn verify(path: &Path, overrides: &[String]) -> Result<VerifyOutcome, Replay
         .end()
         .cloned()
         .unwrap_or(RecordingEnd::Complete);
+    if s.compared == 0 {
+        let end = match &s.read_error {
+            Some(e) => e.to_string(),
+            None => end.to_string(),
+        };
+        return Err(ReplayError::NoTicks {
+            path: path.to_path_buf(),
+            end,
+        });
+    }
     let recorded_s = clock.now_ns as f64 * 1e-9 + plan.period_s();
     Ok(VerifyOutcome {
         session,
