@@ -1,10 +1,12 @@
-//! `fesd replay RECORDING [--mode verify] [--set k=v] [--summary-json FILE]`
+//! `fesd replay RECORDING [--mode verify|plant] [--set k=v] [--summary-json FILE]`
 //! (architecture.md §4, §9): parse, run [`crate::replay::verify`], print, pick the exit code.
 //!
 //! stdout: one line about the recording, then either `identical: N ticks` (exit 0) or
 //! `diverged at tick T (t = S s): FIELD recorded R, replayed P` (exit 1) as the last line. A
 //! recording cut short or damaged replays as far as it can be read, with one `warning:` line
 //! on stderr and the usual exit code; one that cannot be opened exits 2 with one line.
+//! `--mode plant` prints a table of per-cycle peak extensions and ends with `rms_deg: X` and
+//! `max_abs_deg: Y`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -21,12 +23,15 @@ pub enum ReplayMode {
     /// Feed the recorded inputs to the recorded configuration; compare every output bit for bit.
     #[default]
     Verify,
+    /// Drive the simulated leg with the recorded stimulation; compare the knee angles.
+    Plant,
 }
 
 impl ReplayMode {
     fn name(self) -> &'static str {
         match self {
             ReplayMode::Verify => "verify",
+            ReplayMode::Plant => "plant",
         }
     }
 }
@@ -74,22 +79,19 @@ pub(super) fn run(args: &ReplayArgs) -> Result<Outcome, AppError> {
     if let Some(p) = &args.summary_json {
         super::run_report::check_writable(p)?;
     }
+    if args.mode == ReplayMode::Plant {
+        return run_plant(args);
+    }
     let started = Instant::now();
-    let out = replay::verify(&args.recording, &args.set).map_err(|e| match e {
-        e @ (replay::ReplayError::Open(_) | replay::ReplayError::NoTicks { .. }) => {
-            AppError::Input(e.to_string())
-        }
-        replay::ReplayError::Config(e) => AppError::Config(e),
-        replay::ReplayError::Plan(e) => AppError::Plan(e),
-    })?;
+    let out = replay::verify(&args.recording, &args.set).map_err(app_error)?;
     let wall_s = started.elapsed().as_secs_f64();
     let speed_x = if wall_s > 0.0 {
         out.recorded_s / wall_s
     } else {
         f64::INFINITY
     };
-    describe(&args.recording, &out);
-    warn_damage(&out);
+    describe(&args.recording, &out.session);
+    warn(out.ticks, out.read_error.as_ref(), &out.end);
     if let Some(p) = &args.summary_json {
         write_summary(p, args, &out, speed_x)?;
     }
@@ -119,8 +121,86 @@ pub(super) fn run(args: &ReplayArgs) -> Result<Outcome, AppError> {
     }
 }
 
-fn describe(path: &Path, out: &VerifyOutcome) {
-    let s = &out.session;
+fn app_error(e: replay::ReplayError) -> AppError {
+    match e {
+        e @ (replay::ReplayError::Open(_) | replay::ReplayError::NoTicks { .. }) => {
+            AppError::Input(e.to_string())
+        }
+        replay::ReplayError::Config(e) => AppError::Config(e),
+        replay::ReplayError::Plan(e) => AppError::Plan(e),
+        e @ replay::ReplayError::Leg(_) => AppError::Input(e.to_string()),
+    }
+}
+
+/// `--mode plant`: the per-cycle table, then `rms_deg:` and `max_abs_deg:` as the last lines.
+fn run_plant(args: &ReplayArgs) -> Result<Outcome, AppError> {
+    let started = Instant::now();
+    let out = replay::plant(&args.recording, &args.set).map_err(app_error)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let speed_x = if wall_s > 0.0 {
+        out.recorded_s / wall_s
+    } else {
+        0.0
+    };
+    describe(&args.recording, &out.session);
+    warn(out.ticks, out.read_error.as_ref(), &out.end);
+    say(&format!(
+        "recorded ({} plant) vs simulated ({} plant) knee angle over {:.1} s, {} ticks:",
+        out.session.plant, out.plant, out.recorded_s, out.compared
+    ));
+    if !out.cycles.is_empty() {
+        say("cycle  recorded_ext_deg  simulated_ext_deg  error_deg");
+        for c in &out.cycles {
+            say(&format!(
+                "{:>5}  {:>16.2}  {:>17.2}  {:>9.2}",
+                c.cycle,
+                c.recorded_deg,
+                c.simulated_deg,
+                c.error_deg()
+            ));
+        }
+    }
+    if let Some(p) = &args.summary_json {
+        let peaks: Vec<f64> = out
+            .cycles
+            .iter()
+            .map(replay::CyclePeak::error_deg)
+            .collect();
+        let json = serde_json::json!({
+            "mode": "plant",
+            "recording": args.recording.display().to_string(),
+            "ticks": out.ticks,
+            "truncated": out.read_error.is_some() || out.end != RecordingEnd::Complete,
+            "speed_x": speed_x,
+            "plant": out.plant,
+            "recorded_plant": out.session.plant,
+            "rms_deg": finite(out.rms_deg),
+            "max_abs_deg": finite(out.max_abs_deg),
+            "cycle_peak_errors_deg": peaks,
+        });
+        write_json(p, &json)?;
+    }
+    say(&format!("rms_deg: {:.4}", out.rms_deg));
+    say(&format!("max_abs_deg: {:.4}", out.max_abs_deg));
+    Ok(Outcome::Completed)
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn write_json(path: &Path, value: &impl Serialize) -> Result<(), AppError> {
+    let text = serde_json::to_string_pretty(value)
+        .map_err(|e| AppError::Runtime(format!("--summary-json: {e}")))?;
+    std::fs::write(path, text + "\n").map_err(|e| {
+        AppError::Runtime(format!(
+            "--summary-json {}: cannot write it ({e})",
+            path.display()
+        ))
+    })
+}
+
+fn describe(path: &Path, s: &replay::SessionMeta) {
     let changed = if s.overrides.is_empty() {
         String::new()
     } else {
@@ -139,16 +219,12 @@ fn describe(path: &Path, out: &VerifyOutcome) {
 }
 
 /// The one `warning:` line of a recording that could not be read to its end.
-fn warn_damage(out: &VerifyOutcome) {
-    if let Some(e) = &out.read_error {
+fn warn(ticks: u64, read_error: Option<&replay::TickReadError>, end: &RecordingEnd) {
+    if let Some(e) = read_error {
+        tell(&format!("warning: replay stopped after {ticks} ticks: {e}"));
+    } else if let RecordingEnd::Truncated { reason, .. } = end {
         tell(&format!(
-            "warning: replay stopped after {} ticks: {e}",
-            out.ticks
-        ));
-    } else if let RecordingEnd::Truncated { reason, .. } = &out.end {
-        tell(&format!(
-            "warning: the recording is cut short or damaged ({reason}); replayed its {} complete ticks",
-            out.ticks
+            "warning: the recording is cut short or damaged ({reason}); replayed its {ticks} complete ticks"
         ));
     }
 }

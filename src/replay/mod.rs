@@ -18,10 +18,12 @@
 //! # Ok(()) }
 //! ```
 
+mod plant;
 mod recording;
 mod stream;
 mod verify;
 
+pub use plant::{CyclePeak, PlantOutcome, plant};
 pub use recording::{
     Messages, Recording, RecordingEnd, RecordingOpenError, RecordingReadError, SessionMeta, TOPICS,
 };

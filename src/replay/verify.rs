@@ -58,6 +58,9 @@ pub enum ReplayError {
     /// The recorded configuration cannot become a session.
     #[error("{0}")]
     Plan(#[from] PlanError),
+    /// The simulated leg of the recorded configuration cannot be built.
+    #[error("simulated leg: {0}")]
+    Leg(crate::model::PlantBuildError),
     /// Not one complete tick could be read.
     #[error("{} holds no complete tick to replay: reading ended {end}", path.display())]
     NoTicks {
