@@ -25,6 +25,8 @@ pub enum ReplayMode {
     Verify,
     /// Drive the simulated leg with the recorded stimulation; compare the knee angles.
     Plant,
+    /// Run the recorded configuration (changed by --set) on the simulated leg; record to --out.
+    Closed,
 }
 
 impl ReplayMode {
@@ -32,6 +34,7 @@ impl ReplayMode {
         match self {
             ReplayMode::Verify => "verify",
             ReplayMode::Plant => "plant",
+            ReplayMode::Closed => "closed",
         }
     }
 }
@@ -49,6 +52,9 @@ pub struct ReplayArgs {
     /// (repeatable; TOML values as in `fesd run`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// The what-if recording of `--mode closed` (required there; replaced if it exists).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
     /// Also write a JSON summary of the replay to FILE.
     #[arg(long, value_name = "FILE")]
     pub summary_json: Option<PathBuf>,
@@ -79,8 +85,10 @@ pub(super) fn run(args: &ReplayArgs) -> Result<Outcome, AppError> {
     if let Some(p) = &args.summary_json {
         super::run_report::check_writable(p)?;
     }
-    if args.mode == ReplayMode::Plant {
-        return run_plant(args);
+    match args.mode {
+        ReplayMode::Plant => return run_plant(args),
+        ReplayMode::Closed => return run_closed(args),
+        ReplayMode::Verify => {}
     }
     let started = Instant::now();
     let out = replay::verify(&args.recording, &args.set).map_err(app_error)?;
@@ -183,6 +191,45 @@ fn run_plant(args: &ReplayArgs) -> Result<Outcome, AppError> {
     say(&format!("rms_deg: {:.4}", out.rms_deg));
     say(&format!("max_abs_deg: {:.4}", out.max_abs_deg));
     Ok(Outcome::Completed)
+}
+
+/// `--mode closed`: the what-if session, its summary and where it was recorded.
+fn run_closed(args: &ReplayArgs) -> Result<Outcome, AppError> {
+    let Some(out_path) = &args.out else {
+        return Err(AppError::Usage(
+            "--mode closed writes a new recording: give it with --out FILE".to_string(),
+        ));
+    };
+    let started = Instant::now();
+    let out = replay::closed(&args.recording, &args.set, out_path).map_err(|e| match e {
+        replay::ClosedError::Replay(e) => app_error(e),
+        replay::ClosedError::Recorder(e) => AppError::Recording(e),
+        replay::ClosedError::Simulate(e) => AppError::Simulate(e),
+        e @ replay::ClosedError::Write(_) => AppError::Runtime(e.to_string()),
+    })?;
+    let wall_s = started.elapsed().as_secs_f64();
+    describe(&args.recording, &out.session);
+    if out.changes.is_empty() {
+        say("what-if: the recorded configuration, unchanged");
+    } else {
+        say(&format!("what-if: --set {}", out.changes.join(" --set ")));
+    }
+    say(&out.out.summary.to_string());
+    if let Some(p) = &args.summary_json {
+        let recorded_s = out.out.summary.ticks as f64 * out.out.summary.period_s;
+        let json = serde_json::json!({
+            "mode": "closed",
+            "recording": args.recording.display().to_string(),
+            "ticks": out.out.summary.ticks,
+            "truncated": false,
+            "speed_x": if wall_s > 0.0 { recorded_s / wall_s } else { 0.0 },
+            "changes": out.changes,
+            "out": out.path.display().to_string(),
+        });
+        write_json(p, &json)?;
+    }
+    super::run_report::print_recording(Some(&out.path));
+    Ok(Outcome::of(&out.out.end, None))
 }
 
 fn finite(x: f64) -> Option<f64> {

@@ -18,11 +18,13 @@
 //! # Ok(()) }
 //! ```
 
+mod closed;
 mod plant;
 mod recording;
 mod stream;
 mod verify;
 
+pub use closed::{ClosedError, ClosedOutcome, closed};
 pub use plant::{CyclePeak, PlantOutcome, plant};
 pub use recording::{
     Messages, Recording, RecordingEnd, RecordingOpenError, RecordingReadError, SessionMeta, TOPICS,

@@ -401,5 +401,6 @@ fn provenance(cfg: &Config, rule_bases: Vec<RuleBaseText>) -> Provenance {
         plant: cfg.leg.plant.name(),
         seed: cfg.leg.seed,
         rule_bases,
+        replay_of: None,
     }
 }

@@ -107,6 +107,9 @@ pub struct Provenance {
     pub seed: u64,
     /// Every rule base the controller uses.
     pub rule_bases: Vec<RuleBaseText>,
+    /// The recording this session replays (`fesd replay --mode closed`); `overrides` then
+    /// lists the changes made to its configuration.
+    pub replay_of: Option<String>,
 }
 
 /// Who and what a recording is about, as its writer knows at open.
@@ -165,6 +168,9 @@ pub fn session_metadata(info: &SessionInfo<'_>) -> BTreeMap<String, String> {
         keys::RULE_BASES,
         serde_json::to_string(&p.rule_bases).unwrap_or_else(|_| "[]".to_string()),
     );
+    if let Some(of) = &p.replay_of {
+        put(keys::REPLAY_OF, of.clone());
+    }
     m
 }
 
@@ -252,6 +258,7 @@ mod tests {
                 name: "<built-in>".into(),
                 text: crate::control::C2C_DEFAULT_FIS.into(),
             }],
+            replay_of: None,
         };
         let info = SessionInfo {
             provenance: &provenance,
