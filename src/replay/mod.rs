@@ -1,8 +1,17 @@
 //! Replay: reading recordings and stepping them lock-step (architecture.md §4).
 //!
-//! This room owns [`Recording`]: open a fesd MCAP recording, get its session metadata (the
-//! configuration text it ran with) and its messages decoded in order. The replay modes
-//! (`verify`, `plant`, `closed`) build on it; they step as fast as the CPU allows, never timed.
+//! This room owns reading recordings and the three replay modes:
+//!
+//! * [`Recording`] — open a fesd MCAP recording, its session metadata and its messages decoded
+//!   in order (the whole file in memory: for tools and tests on short sessions);
+//! * [`TickStream`] — the recording tick by tick, chunk by chunk, in bounded memory, CRCs
+//!   checked, damage ending the readable part (what the replay modes read);
+//! * [`verify()`] — the recorded inputs through the same `drive` loop and `Pipeline::step` on a
+//!   mock clock, every output compared bit for bit;
+//! * [`plant()`] — the simulated leg driven by the recorded stimulation, angles compared;
+//! * [`closed()`] — the recorded configuration with changes, simulated and recorded anew.
+//!
+//! All modes step as fast as the CPU allows, never timed. User documentation: docs/replay.md.
 //!
 //! A recording cut short by a crash opens as far as its last complete chunk;
 //! [`Recording::end`] says whether the file was closed properly.
