@@ -8,6 +8,7 @@ mod check;
 mod fis;
 mod log;
 mod monitor;
+mod replay;
 mod report;
 mod run;
 mod run_report;
@@ -71,6 +72,8 @@ pub enum Command {
     Monitor(MonitorArgs),
     /// The session page of a recording as SVG or PNG (angle, stimulation, cycles, events).
     Report(report::ReportArgs),
+    /// Replay a recording through the same loop and compare every output bit for bit.
+    Replay(replay::ReplayArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -247,6 +250,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Stop(args)) => stop::run(&args),
         Some(Command::Monitor(args)) => monitor::run(&args),
         Some(Command::Report(args)) => report::run(&args),
+        Some(Command::Replay(args)) => replay::run(&args),
         None => run::run(&cli.run),
     }
 }
