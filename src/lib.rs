@@ -3,6 +3,7 @@
 //!
 //! The crate is split into rooms with narrow public surfaces:
 //!
+//! * [`optimize`] — the GA and multi-objective GA engines (NSGA-II, Fonseca–Fleming);
 //! * [`fuzzy`] — Mamdani/Sugeno inference and the `.fis`/`.fll` importers;
 //! * [`config`] — the `subject.toml` schema, defaults, hard caps and one-line errors;
 //! * [`model`] — the simulated knee (the `riener` and `thesis` plants, fatigue, spasticity);
@@ -22,7 +23,7 @@
 //! reads every `crate::` path outside test code and fails on any other):
 //!
 //! ```text
-//! layer 0: fuzzy
+//! layer 0: optimize fuzzy
 //! layer 1: config
 //! layer 2: model
 //! layer 3: control
@@ -45,6 +46,7 @@ pub mod devices;
 pub mod fuzzy;
 pub mod model;
 pub mod monitor;
+pub mod optimize;
 pub mod replay;
 pub mod rt;
 pub mod safety;
