@@ -14,6 +14,7 @@
 //! * [`telemetry`] — the MCAP recorder and the live iceoryx2 bridge;
 //! * [`session`] — the session plan and the one loop `run`, `simulate` and replay drive;
 //! * [`replay`] — reading recordings and stepping them lock-step;
+//! * [`identify`] — the subject's knee model fitted to recorded tests (`fesd identify`);
 //! * [`monitor`] — the operator's live view of a running session (`fesd monitor`);
 //! * [`cli`] — the command line; the only place that prints or chooses an exit code.
 //!
@@ -33,7 +34,8 @@
 //! layer 7: telemetry
 //! layer 8: session
 //! layer 9: replay monitor
-//! layer 10: cli
+//! layer 10: identify
+//! layer 11: cli
 //! ```
 //!
 //! Angle convention everywhere: knee flexion angle in degrees, 0 = full extension, about 90 =
@@ -44,6 +46,7 @@ pub mod config;
 pub mod control;
 pub mod devices;
 pub mod fuzzy;
+pub mod identify;
 pub mod model;
 pub mod monitor;
 pub mod optimize;

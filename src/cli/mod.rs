@@ -6,6 +6,8 @@
 
 mod check;
 mod fis;
+mod identify;
+mod identify_progress;
 mod log;
 mod monitor;
 mod run;
@@ -19,6 +21,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use crate::config::{Config, ConfigError};
+use crate::identify::{ActiveError, PassiveError};
 pub use crate::session::Outcome;
 use crate::session::{PlanError, RunError, SimulateError};
 use crate::telemetry::RecorderOpenError;
@@ -67,6 +70,8 @@ pub enum Command {
     Stop(StopArgs),
     /// Live view of a running session; space sends STOP, E an emergency stop.
     Monitor(MonitorArgs),
+    /// Identify the subject's knee model from a recorded test.
+    Identify(identify::IdentifyArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -163,6 +168,12 @@ pub enum AppError {
     /// A failure while running (device, output, iceoryx2).
     #[error("{0}")]
     Runtime(String),
+    /// A passive identification that produced no model.
+    #[error("{0}")]
+    Identify(#[from] PassiveError),
+    /// An active identification that produced no model.
+    #[error("{0}")]
+    IdentifyActive(#[from] ActiveError),
 }
 
 impl AppError {
@@ -177,7 +188,13 @@ impl AppError {
             AppError::Simulate(SimulateError::NoDuration) => EXIT_USAGE,
             AppError::Recording(RecorderOpenError::Write { .. }) => EXIT_FAULT,
             AppError::Recording(_) => EXIT_USAGE,
-            AppError::Run(_) | AppError::Simulate(_) | AppError::Runtime(_) => EXIT_FAULT,
+            AppError::Identify(e) if e.is_bad_input() => EXIT_USAGE,
+            AppError::IdentifyActive(e) if e.is_bad_input() => EXIT_USAGE,
+            AppError::Run(_)
+            | AppError::Simulate(_)
+            | AppError::Runtime(_)
+            | AppError::Identify(_)
+            | AppError::IdentifyActive(_) => EXIT_FAULT,
         }
     }
 }
@@ -237,6 +254,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Run(args)) => run::run(&args),
         Some(Command::Stop(args)) => stop::run(&args),
         Some(Command::Monitor(args)) => monitor::run(&args),
+        Some(Command::Identify(args)) => identify::run(&args),
         None => run::run(&cli.run),
     }
 }
