@@ -62,10 +62,10 @@ pub struct ActiveArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// MOGA population.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 80)]
     pub population: usize,
     /// MOGA generations.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 100)]
     pub generations: usize,
     /// Fonseca–Fleming ranking instead of NSGA-II.
     #[arg(long)]

@@ -33,6 +33,10 @@ const ANGLE_I: [f64; 2] = [35.0, 80.0];
 const ANGLE_F: [f64; 2] = [80.0, 120.0];
 /// K_a within this factor range of the prior (models.md §3.4: 0.3–3 × default).
 const K_A_FACTOR: [f64; 2] = [0.3, 3.0];
+/// Largest integration step of the fit's simulations [s]: a fifth of the cost of the default
+/// 1 ms plant step; T_a ≥ 30 ms is resolved by RK4 at this step, and the plant splits a step
+/// where the delayed input changes.
+pub const FIT_STEP_S: f64 = 0.005;
 /// Shortest usable stimulation test [s].
 pub const MIN_TEST_S: f64 = 5.0;
 const N_HEAD: usize = 8;

@@ -308,7 +308,7 @@ pub fn identify_active(
     let plan = leg_plan(req.config);
     let plant = ThesisPlant::new(&plan)?;
     let base = *plant.model();
-    let h_max_s = plan.leg.step_ms * 1e-3;
+    let h_max_s = (plan.leg.step_ms * 1e-3).max(active::FIT_STEP_S);
     let t0 = Instant::now();
     let fit = fit_active(&plant, &base, &series, h_max_s, &req.settings, observe)
         .ok_or_else(|| ActiveError::Check("no solution simulated without diverging".into()))?;
