@@ -99,6 +99,11 @@ fn identify_active_writes_a_front_and_a_runnable_model_and_refuses_a_test_withou
     let front = std::fs::read_to_string(dir.path().join("active.pareto.csv")).expect("front");
     assert!(front.starts_with("mse_deg2,weights,delay_s"), "{front}");
     assert!(front.lines().count() >= 2);
+    let plot = std::fs::read_to_string(dir.path().join("active.pareto.svg")).expect("plot");
+    assert!(
+        plot.starts_with("<svg") && plot.contains("fill=\"red\""),
+        "{plot}"
+    );
     // The output runs as it is.
     let (code, _, err) = fesd(&["simulate", "--config", p(&active), "-q", "--duration", "2"]);
     assert_eq!(code, 0, "{err}");

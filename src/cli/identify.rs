@@ -18,7 +18,7 @@ use crate::identify::{
     DEFAULT_FIT_S, DEFAULT_MAX_RMS_DEG, DEFAULT_MAX_VALIDATION_RMS_DEG, PassiveRequest,
     PassiveSettings, identify_passive, write_atomic,
 };
-use crate::optimize::{MogaSettings, Ranking, write_front_csv};
+use crate::optimize::{MogaSettings, Ranking, front_svg, write_front_csv};
 
 /// `fesd identify …`.
 #[derive(Debug, Args, Clone)]
@@ -49,7 +49,7 @@ pub struct ActiveArgs {
     /// Output configuration (the given one with the identified `[leg.thesis.active]`).
     #[arg(long, value_name = "OUT.toml")]
     pub out: PathBuf,
-    /// The Pareto front as CSV (default: OUT with `.pareto.csv`).
+    /// The Pareto front as CSV (default: OUT with `.pareto.csv`; the plot beside it, `.svg`).
     #[arg(long, value_name = "FILE")]
     pub front: Option<PathBuf>,
     /// A held-out stimulation test (another pattern) to validate the fit on.
@@ -255,6 +255,11 @@ fn active(a: &ActiveArgs) -> Result<Outcome, AppError> {
         .clone()
         .unwrap_or_else(|| a.out.with_extension("pareto.csv"));
     write(&front, &String::from_utf8_lossy(&csv))?;
+    let plot = front.with_extension("svg");
+    write(
+        &plot,
+        &front_svg(["mse_deg2", "weights"], &r.fit.front, Some(r.fit.chosen)),
+    )?;
     write(&a.out, &r.toml)?;
     summary_json(
         a.summary_json.as_deref(),
@@ -285,6 +290,7 @@ fn active(a: &ActiveArgs) -> Result<Outcome, AppError> {
         say(&format!("validation_rms_deg: {rms:.3}"));
     }
     say(&format!("pareto: {}", front.display()));
+    say(&format!("pareto_plot: {}", plot.display()));
     say(&format!("wrote: {}", a.out.display()));
     say(&format!("rms_deg: {:.3}", r.fit.rms_deg));
     Ok(Outcome::Completed)

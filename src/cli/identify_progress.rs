@@ -59,7 +59,7 @@ impl Progress {
                 bar.set_message(format!("best {:.4}", g.best_first));
             }
             Self::Lines { label, every } => {
-                if g.generation % *every == 0 || g.generation == g.generations {
+                if g.generation.is_multiple_of(*every) || g.generation == g.generations {
                     super::tell(&format!(
                         "{label}: generation {}/{}, {} evaluations, best {:.4}",
                         g.generation, g.generations, g.evaluations, g.best_first

@@ -178,13 +178,20 @@ pub fn identify_passive(
     })
 }
 
+/// `value` ≤ `bound`, false for NaN (a fit that produced NaN fails its check).
+fn within(value: f64, bound: f64) -> bool {
+    value
+        .partial_cmp(&bound)
+        .is_some_and(std::cmp::Ordering::is_le)
+}
+
 /// The fit's own checks (issue 10: RMS bounds, parameters at their bounds).
 fn check(
     req: &PassiveRequest<'_>,
     fit: &PassiveFit,
     validation: Option<(f64, f64)>,
 ) -> Result<(), PassiveError> {
-    if !(fit.rms_deg <= req.max_rms_deg) {
+    if !within(fit.rms_deg, req.max_rms_deg) {
         return Err(PassiveError::Check(format!(
             "fit RMS {:.3} deg above the bound {} deg",
             fit.rms_deg, req.max_rms_deg
@@ -197,7 +204,7 @@ fn check(
         )));
     }
     if let Some((rms, _)) = validation
-        && !(rms <= req.max_validation_rms_deg)
+        && !within(rms, req.max_validation_rms_deg)
     {
         return Err(PassiveError::Check(format!(
             "held-out RMS {rms:.3} deg above the bound {} deg",
@@ -316,14 +323,14 @@ pub fn identify_active(
     let validation = held_out
         .as_ref()
         .map(|h| active::active_errors(&plant, &fit.model, h, h_max_s));
-    if !(fit.rms_deg <= req.max_rms_deg) {
+    if !within(fit.rms_deg, req.max_rms_deg) {
         return Err(ActiveError::Check(format!(
             "fit RMS {:.3} deg above the bound {} deg",
             fit.rms_deg, req.max_rms_deg
         )));
     }
     if let Some((rms, _)) = validation
-        && !(rms <= req.max_rms_deg)
+        && !within(rms, req.max_rms_deg)
     {
         return Err(ActiveError::Check(format!(
             "held-out RMS {rms:.3} deg above the bound {} deg",

@@ -289,10 +289,11 @@ fn solve<const K: usize>(mut a: [[f64; K]; K], mut b: [f64; K]) -> Option<[f64; 
         }
         a.swap(col, p);
         b.swap(col, p);
+        let pivot = a[col];
         for r in col + 1..K {
-            let f = a[r][col] / a[col][col];
-            for c in col..K {
-                a[r][c] -= f * a[col][c];
+            let f = a[r][col] / pivot[col];
+            for (x, p) in a[r][col..].iter_mut().zip(&pivot[col..]) {
+                *x -= f * p;
             }
             b[r] -= f * b[col];
         }

@@ -1,5 +1,5 @@
 //! Working with a Pareto front: the two-objective hypervolume (the benchmark's measure), the
-//! pick of one solution (models.md §8.7) and the front as CSV.
+//! pick of one solution (models.md §8.7) and the front as CSV and as an SVG scatter plot.
 
 use super::Individual;
 
@@ -72,4 +72,56 @@ pub fn write_front_csv(
         writeln!(w, "{}", row.join(","))?;
     }
     Ok(())
+}
+
+/// Plot area of [`front_svg`] [px] and its margin.
+const SVG_SIZE_PX: f64 = 400.0;
+const SVG_MARGIN_PX: f64 = 50.0;
+
+/// The first two objectives of `front` as an SVG scatter plot, `chosen` marked in red.
+#[must_use]
+pub fn front_svg(names: [&str; 2], front: &[Individual], chosen: Option<usize>) -> String {
+    let pts: Vec<(usize, f64, f64)> = front
+        .iter()
+        .enumerate()
+        .filter(|(_, i)| i.objectives.len() >= 2)
+        .map(|(k, i)| (k, i.objectives[0], i.objectives[1]))
+        .filter(|(_, x, y)| x.is_finite() && y.is_finite())
+        .collect();
+    let range = |f: fn(&(usize, f64, f64)) -> f64| {
+        let lo = pts.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        if hi > lo {
+            (lo, hi)
+        } else {
+            (lo - 0.5, lo + 0.5)
+        }
+    };
+    let ((x0, x1), (y0, y1)) = (range(|p| p.1), range(|p| p.2));
+    let (m, s) = (SVG_MARGIN_PX, SVG_SIZE_PX);
+    let w = s + 2.0 * m;
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{w}\">\n\
+         <rect x=\"{m}\" y=\"{m}\" width=\"{s}\" height=\"{s}\" fill=\"none\" stroke=\"black\"/>\n\
+         <text x=\"{cx}\" y=\"{by}\" text-anchor=\"middle\">{n0} ({x0:.4} to {x1:.4})</text>\n\
+         <text x=\"15\" y=\"{cx}\" transform=\"rotate(-90 15 {cx})\" text-anchor=\"middle\">{n1} ({y0:.4} to {y1:.4})</text>\n",
+        cx = m + s / 2.0,
+        by = w - 15.0,
+        n0 = names[0],
+        n1 = names[1],
+    );
+    for (k, x, y) in pts {
+        let px = m + (x - x0) / (x1 - x0) * s;
+        let py = m + s - (y - y0) / (y1 - y0) * s;
+        let colour = if Some(k) == chosen {
+            "red"
+        } else {
+            "steelblue"
+        };
+        svg.push_str(&format!(
+            "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"4\" fill=\"{colour}\"/>\n"
+        ));
+    }
+    svg.push_str("</svg>\n");
+    svg
 }

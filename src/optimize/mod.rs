@@ -30,7 +30,7 @@ pub mod front;
 pub mod rng;
 pub mod zdt;
 
-pub use front::{hypervolume_2d, pick_index, write_front_csv};
+pub use front::{front_svg, hypervolume_2d, pick_index, write_front_csv};
 pub use ga::{GaResult, GaSettings, ga};
 pub use moga::{MogaResult, MogaSettings, Ranking, moga};
 pub use sort::{dominates, non_dominated_fronts};
