@@ -3,6 +3,7 @@
 //!
 //! The crate is split into rooms with narrow public surfaces:
 //!
+//! * [`optimize`] — the GA and multi-objective GA engines (NSGA-II, Fonseca–Fleming);
 //! * [`fuzzy`] — Mamdani/Sugeno inference and the `.fis`/`.fll` importers;
 //! * [`config`] — the `subject.toml` schema, defaults, hard caps and one-line errors;
 //! * [`model`] — the simulated knee (the `riener` and `thesis` plants, fatigue, spasticity);
@@ -13,6 +14,7 @@
 //! * [`telemetry`] — the MCAP recorder and the live iceoryx2 bridge;
 //! * [`session`] — the session plan and the one loop `run`, `simulate` and replay drive;
 //! * [`replay`] — reading recordings and stepping them lock-step;
+//! * [`identify`] — the subject's knee model fitted to recorded tests (`fesd identify`);
 //! * [`monitor`] — the operator's live view of a running session (`fesd monitor`);
 //! * [`report`] — the session page of a recording, SVG or PNG (`fesd report`);
 //! * [`cli`] — the command line; the only place that prints or chooses an exit code.
@@ -23,7 +25,7 @@
 //! reads every `crate::` path outside test code and fails on any other):
 //!
 //! ```text
-//! layer 0: fuzzy
+//! layer 0: optimize fuzzy
 //! layer 1: config
 //! layer 2: model
 //! layer 3: control
@@ -33,7 +35,7 @@
 //! layer 7: telemetry
 //! layer 8: session
 //! layer 9: replay monitor
-//! layer 10: report
+//! layer 10: report identify
 //! layer 11: cli
 //! ```
 //!
@@ -45,8 +47,10 @@ pub mod config;
 pub mod control;
 pub mod devices;
 pub mod fuzzy;
+pub mod identify;
 pub mod model;
 pub mod monitor;
+pub mod optimize;
 pub mod replay;
 pub mod report;
 pub mod rt;

@@ -6,6 +6,8 @@
 
 mod check;
 mod fis;
+mod identify;
+mod identify_progress;
 mod log;
 mod monitor;
 mod replay;
@@ -21,6 +23,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use crate::config::{Config, ConfigError};
+use crate::identify::{ActiveError, PassiveError};
 use crate::report::ReportError;
 pub use crate::session::Outcome;
 use crate::session::{PlanError, RunError, SimulateError};
@@ -74,6 +77,8 @@ pub enum Command {
     Report(report::ReportArgs),
     /// Replay a recording through the same loop and compare every output bit for bit.
     Replay(replay::ReplayArgs),
+    /// Identify the subject's knee model from a recorded test.
+    Identify(identify::IdentifyArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -173,6 +178,12 @@ pub enum AppError {
     /// A failure while running (device, output, iceoryx2).
     #[error("{0}")]
     Runtime(String),
+    /// A passive identification that produced no model.
+    #[error("{0}")]
+    Identify(#[from] PassiveError),
+    /// An active identification that produced no model.
+    #[error("{0}")]
+    IdentifyActive(#[from] ActiveError),
 }
 
 impl AppError {
@@ -189,7 +200,13 @@ impl AppError {
             AppError::Recording(_) => EXIT_USAGE,
             AppError::Report(ReportError::Draw(_) | ReportError::Write { .. }) => EXIT_FAULT,
             AppError::Report(_) => EXIT_USAGE,
-            AppError::Run(_) | AppError::Simulate(_) | AppError::Runtime(_) => EXIT_FAULT,
+            AppError::Identify(e) if e.is_bad_input() => EXIT_USAGE,
+            AppError::IdentifyActive(e) if e.is_bad_input() => EXIT_USAGE,
+            AppError::Run(_)
+            | AppError::Simulate(_)
+            | AppError::Runtime(_)
+            | AppError::Identify(_)
+            | AppError::IdentifyActive(_) => EXIT_FAULT,
         }
     }
 }
@@ -251,6 +268,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Monitor(args)) => monitor::run(&args),
         Some(Command::Report(args)) => report::run(&args),
         Some(Command::Replay(args)) => replay::run(&args),
+        Some(Command::Identify(args)) => identify::run(&args),
         None => run::run(&cli.run),
     }
 }
