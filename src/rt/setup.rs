@@ -207,13 +207,23 @@ pub fn default_rt_cpu() -> usize {
     allowed_cpus().last().copied().unwrap_or(0)
 }
 
-/// Block SIGINT, SIGTERM and SIGHUP in the calling thread, so that they are delivered to the
+/// Block the termination signals fesd handles in the calling thread, so that they are delivered to the
 /// main thread only and never interrupt the loop's sleep or a telemetry thread.
 pub fn block_termination_signals() {
     let mut set = SigSet::empty();
-    set.add(Signal::SIGINT);
-    set.add(Signal::SIGTERM);
-    set.add(Signal::SIGHUP);
+    // Every signal `session::signals` handles (so its handlers run on the main thread).
+    for sig in [
+        Signal::SIGINT,
+        Signal::SIGTERM,
+        Signal::SIGHUP,
+        Signal::SIGUSR1,
+        Signal::SIGUSR2,
+        Signal::SIGALRM,
+        Signal::SIGQUIT,
+        Signal::SIGABRT,
+    ] {
+        set.add(sig);
+    }
     // Blocking signals in the calling thread cannot fail with a valid set.
     let _ = set.thread_block();
 }

@@ -36,7 +36,7 @@ use super::drive::{LivePolicy, LoopEnd, StopPolicy, drive};
 use super::plan::SessionPlan;
 use super::recording::{RecordTarget, RecordedAs, open_recorder, unix_now_ns};
 use super::report::{describe_rt, end_reason, loop_figures};
-use super::signals::TerminationSignals;
+use super::signals::{SignalRequest, SignalState, TerminationSignals};
 
 /// How often the main thread looks at signals, the heartbeat and the threads.
 const MAIN_POLL: Duration = Duration::from_millis(10);
@@ -483,7 +483,7 @@ impl Watch<'_> {
     ) -> Option<String> {
         let mut failure = None;
         let watchdog_every = sd_notify::watchdog_enabled().map(|d| d / 2);
-        let mut handled_signals = 0usize;
+        let mut handled_signals = SignalState::default();
         let mut beat = Heartbeat {
             last: self.shared.heartbeat(),
             at: Instant::now(),
@@ -493,7 +493,7 @@ impl Watch<'_> {
         let mut last_status = Instant::now();
         while !rt.is_finished() {
             std::thread::sleep(MAIN_POLL);
-            handled_signals = self.take_signals(handled_signals);
+            self.take_signals(&mut handled_signals);
             let now = Instant::now();
             self.watch_heartbeat(&mut beat, now);
             if let Some(every) = watchdog_every
@@ -515,29 +515,22 @@ impl Watch<'_> {
         failure
     }
 
-    /// Turn new termination signals into operator commands: the first a normal stop, any
-    /// further one an emergency stop.
-    fn take_signals(&self, handled: usize) -> usize {
-        let n = self.signals.count();
-        if n <= handled {
-            return handled;
+    /// Turn new signals into operator commands (see [`super::signals`]); a signal after the
+    /// loop ended is only acknowledged.
+    fn take_signals(&self, handled: &mut SignalState) {
+        let finished = self.shared.is_finished();
+        let Some(req) = self.signals.take(handled, finished) else {
+            return;
+        };
+        match req {
+            SignalRequest::Stop => self.shared.command(OperatorCmd::Stop),
+            SignalRequest::EmergencyStop => self.shared.command(OperatorCmd::EmergencyStop),
+            SignalRequest::AlreadyStopped => {}
         }
         let name = self.signals.last_name();
-        let (cmd, what) = if handled == 0 && n == 1 {
-            (
-                OperatorCmd::Stop,
-                "normal stop (ramp down); send it again for an emergency stop",
-            )
-        } else {
-            (
-                OperatorCmd::EmergencyStop,
-                "emergency stop (output zero at once)",
-            )
-        };
-        self.shared.command(cmd);
+        let what = req.describe();
         tracing::info!("{name}: {what}");
         self.events.send(0, "signal", format!("{name}: {what}"));
-        n
     }
 
     /// A heartbeat that stops advancing: latch the fault, stop feeding the watchdog, write the
@@ -629,6 +622,7 @@ fn finish(
     if let Some(e) = end {
         loop_summary.fault_flags = e.fault_flags;
         loop_summary.supervisor_state = e.state as u8;
+        loop_summary.stop_sent = e.stop_sent;
     }
     let (summary, record_error) =
         match recorder.finish(loop_summary.clone(), RECORDER_FINISH_TIMEOUT) {

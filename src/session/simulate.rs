@@ -99,9 +99,11 @@ pub fn simulate(
         &mut feed,
         &mut stats,
     );
+    let mut summary = feed.summary;
+    summary.stop_sent = end.stop_sent;
     Ok(SimulateOutcome {
         end,
-        summary: feed.summary,
+        summary,
         record_error: feed.error,
     })
 }

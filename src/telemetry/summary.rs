@@ -43,6 +43,8 @@ pub struct SessionSummary {
     pub live_dropped_records: u32,
     /// Why the session ended, in a few words (empty when not known, e.g. in `simulate`).
     pub end_reason: String,
+    /// The stimulator took the final Stop (false when it failed or was never sent).
+    pub stop_sent: bool,
 }
 
 impl SessionSummary {
