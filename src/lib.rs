@@ -3,6 +3,7 @@
 //!
 //! The crate is split into rooms with narrow public surfaces:
 //!
+//! * [`files`] — reading user-named input files: regular files only, under a size cap;
 //! * [`fuzzy`] — Mamdani/Sugeno inference and the `.fis`/`.fll` importers;
 //! * [`config`] — the `subject.toml` schema, defaults, hard caps and one-line errors;
 //! * [`model`] — the simulated knee (the `riener` and `thesis` plants, fatigue, spasticity);
@@ -22,17 +23,18 @@
 //! reads every `crate::` path outside test code and fails on any other):
 //!
 //! ```text
-//! layer 0: fuzzy
-//! layer 1: config
-//! layer 2: model
-//! layer 3: control
-//! layer 4: safety
-//! layer 5: devices
-//! layer 6: rt
-//! layer 7: telemetry
-//! layer 8: session
-//! layer 9: replay monitor
-//! layer 10: cli
+//! layer 0: files
+//! layer 1: fuzzy
+//! layer 2: config
+//! layer 3: model
+//! layer 4: control
+//! layer 5: safety
+//! layer 6: devices
+//! layer 7: rt
+//! layer 8: telemetry
+//! layer 9: session
+//! layer 10: replay monitor
+//! layer 11: cli
 //! ```
 //!
 //! Angle convention everywhere: knee flexion angle in degrees, 0 = full extension, about 90 =
@@ -42,6 +44,7 @@ pub mod cli;
 pub mod config;
 pub mod control;
 pub mod devices;
+pub mod files;
 pub mod fuzzy;
 pub mod model;
 pub mod monitor;

@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::Parser as _;
 
 fn main() -> ExitCode {
     // A panic is a bug; it must still reach the user as one line and exit code 1, and the
@@ -22,7 +22,10 @@ fn main() -> ExitCode {
             "fesd: internal error{at}: {msg} (this is a bug; please report it)"
         ));
     }));
-    let cli = fesd::cli::Cli::parse();
+    let cli = match fesd::cli::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return ExitCode::from(fesd::cli::report_usage_error(&e)),
+    };
     fesd::cli::init_logging(&cli.log_level);
     let code = match std::panic::catch_unwind(move || fesd::cli::run(cli)) {
         Ok(Ok(outcome)) => {

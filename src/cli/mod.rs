@@ -27,6 +27,9 @@ pub use monitor::MonitorArgs;
 
 /// Exit code: session completed.
 pub const EXIT_OK: i32 = 0;
+/// Longest wait any command accepts [s] (`fesd stop --timeout/--wait-s`, the monitor's
+/// times): a session lasts at most a day (`session.duration_s`), so no wait needs longer.
+pub const MAX_WAIT_S: f64 = 86_400.0;
 /// Exit code: runtime fault.
 pub const EXIT_FAULT: i32 = 1;
 /// Exit code: usage or configuration error.
@@ -87,7 +90,7 @@ pub struct RunArgs {
     #[command(flatten)]
     pub cfg: ConfigArgs,
     /// Session length in seconds (overrides session.duration_s).
-    #[arg(long, value_name = "S")]
+    #[arg(long, allow_negative_numbers = true, value_name = "S")]
     pub duration: Option<f64>,
     /// Recording path (overrides session.record).
     #[arg(long, value_name = "FILE")]
@@ -107,13 +110,23 @@ pub struct StopArgs {
     #[arg(long)]
     pub emergency: bool,
     /// Seconds to wait for the session's answer.
-    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "S",
+        default_value_t = 2.0
+    )]
     pub timeout: f64,
     /// Wait until the session has ended.
     #[arg(long)]
     pub wait: bool,
     /// Seconds --wait waits at most.
-    #[arg(long = "wait-s", value_name = "S", default_value_t = 30.0)]
+    #[arg(
+        long = "wait-s",
+        allow_negative_numbers = true,
+        value_name = "S",
+        default_value_t = 30.0
+    )]
     pub wait_s: f64,
 }
 
@@ -124,7 +137,7 @@ pub struct SimulateArgs {
     #[command(flatten)]
     pub cfg: ConfigArgs,
     /// Simulated session length in seconds (overrides session.duration_s).
-    #[arg(long, value_name = "S")]
+    #[arg(long, allow_negative_numbers = true, value_name = "S")]
     pub duration: Option<f64>,
     /// Recording path (overrides session.record).
     #[arg(long, value_name = "FILE")]
@@ -215,6 +228,58 @@ pub fn load_config(args: &ConfigArgs, extra: &[String]) -> Result<Config, AppErr
     let mut overrides = args.set.clone();
     overrides.extend_from_slice(extra);
     Ok(Config::load(path, &overrides)?)
+}
+
+/// Print a command-line parse error and return the exit code: `--help` and `--version` as
+/// clap renders them (exit 0); a usage error as one line with clap's tip, if any, and a hint
+/// where the options are listed (exit 2), instead of clap's three to five lines.
+pub fn report_usage_error(e: &clap::Error) -> u8 {
+    use clap::error::ErrorKind;
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        say(e.render().to_string().trim_end());
+        return if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+            EXIT_USAGE as u8
+        } else {
+            EXIT_OK as u8
+        };
+    }
+    tell(&usage_error_line(&e.render().to_string()));
+    EXIT_USAGE as u8
+}
+
+/// clap's rendered error (`error: …`, an optional `tip: …`, a usage block, `For more
+/// information, try '…'`) as one line.
+fn usage_error_line(rendered: &str) -> String {
+    let mut lines = rendered.lines().map(str::trim).filter(|l| !l.is_empty());
+    let first = lines
+        .next()
+        .unwrap_or("invalid command line")
+        .trim_start_matches("error: ");
+    let mut out = format!("fesd: {first}");
+    let mut command = None;
+    for l in lines {
+        if let Some(tip) = l.strip_prefix("tip: ") {
+            out.push_str(&format!(" ({tip})"));
+        } else if let Some(usage) = l.strip_prefix("Usage: ") {
+            // `fesd run [OPTIONS]` → `fesd run`: the command whose options to list.
+            let words: Vec<&str> = usage
+                .split_whitespace()
+                .take_while(|w| !w.starts_with(['[', '<', '-']))
+                .collect();
+            command.get_or_insert(words.join(" "));
+        }
+    }
+    let command = command.filter(|c| !c.is_empty());
+    out.push_str(&format!(
+        "; see '{} --help'",
+        command.as_deref().unwrap_or("fesd")
+    ));
+    out
 }
 
 /// The iceoryx2 instance named by a `--service` argument: `NAME`, `fesd/NAME` or one of its

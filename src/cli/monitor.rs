@@ -24,16 +24,27 @@ pub struct MonitorArgs {
     #[arg(long)]
     pub plain: bool,
     /// Seconds between the text mode's lines.
-    #[arg(long, value_name = "S", default_value_t = 1.0, requires = "plain")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "S",
+        default_value_t = 1.0,
+        requires = "plain"
+    )]
     pub interval: f64,
     /// Text mode: stop after N lines.
     #[arg(long, value_name = "N", requires = "plain")]
     pub count: Option<u64>,
     /// Text mode: stop after S seconds.
-    #[arg(long, value_name = "S", requires = "plain")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "S",
+        requires = "plain"
+    )]
     pub duration: Option<f64>,
     /// Seconds of knee angle the scrolling plot shows.
-    #[arg(long, value_name = "S", default_value_t = crate::monitor::view::DEFAULT_WINDOW_S)]
+    #[arg(long, allow_negative_numbers = true, value_name = "S", default_value_t = crate::monitor::view::DEFAULT_WINDOW_S)]
     pub window: f64,
 }
 
@@ -41,9 +52,11 @@ pub struct MonitorArgs {
 /// users copy them from the monitor's own "waiting for fesd/NAME/state".
 fn seconds(v: f64, flag: &str) -> Result<Duration, AppError> {
     match Duration::try_from_secs_f64(v) {
-        Ok(d) if !d.is_zero() => Ok(d),
+        Ok(d) if !d.is_zero() && v <= super::MAX_WAIT_S => Ok(d),
         _ => Err(AppError::Usage(format!(
-            "{flag} {v}: give a number of seconds > 0"
+            "{flag} {}: give a number of seconds > 0 and at most {}",
+            crate::config::fmt_num(v),
+            super::MAX_WAIT_S
         ))),
     }
 }

@@ -16,8 +16,14 @@ use crate::telemetry::live::{
 /// `--service` takes the instance name (`default`, or NAME of `fesd@NAME`); the service
 /// prefix and suffix are accepted too, as users copy them from logs.
 fn seconds(v: f64, flag: &str) -> Result<Duration, AppError> {
-    Duration::try_from_secs_f64(v)
-        .map_err(|_| AppError::Usage(format!("{flag} {v}: give a number of seconds >= 0")))
+    match Duration::try_from_secs_f64(v) {
+        Ok(d) if v <= super::MAX_WAIT_S => Ok(d),
+        _ => Err(AppError::Usage(format!(
+            "{flag} {}: give a number of seconds from 0 to {}",
+            crate::config::fmt_num(v),
+            super::MAX_WAIT_S
+        ))),
+    }
 }
 
 pub(super) fn run(args: &StopArgs) -> Result<Outcome, AppError> {

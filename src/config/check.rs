@@ -20,8 +20,15 @@ pub struct Checker {
     first: Option<Failure>,
 }
 
-fn fmt_num(v: f64) -> String {
-    if v.fract() == 0.0 && v.abs() < 1e15 {
+/// A number as the user reads it: integers as integers, very large or very small magnitudes
+/// in exponent form (`1e300`, not 301 digits), others in their shortest form.
+pub fn fmt_num(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() {
+        format!("{v}")
+    } else if a != 0.0 && !(1e-4..1e15).contains(&a) {
+        format!("{v:e}")
+    } else if v.fract() == 0.0 {
         format!("{}", v as i64)
     } else {
         format!("{v}")

@@ -22,12 +22,13 @@ mod locate;
 pub mod profiles;
 pub mod safety;
 pub mod session;
+mod shape;
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub use check::{Checker, Failure};
+pub use check::{Checker, Failure, fmt_num};
 pub use controller::{
     C2cConfig, C2cForm, ControllerConfig, ControllerKind, StimPatternKind, StimTestConfig,
     TrajectoryConfig,
@@ -49,6 +50,11 @@ pub use session::{
 };
 
 use locate::{line_col, parse_dotted, render_path, span_of};
+
+use crate::files::read_regular_text;
+
+/// Largest configuration file accepted [bytes]; a full `subject.toml` is a few KiB.
+pub const MAX_CONFIG_BYTES: u64 = 1024 * 1024;
 
 /// The shipped demo configuration (`config/subject.toml`): a session on the simulated leg.
 pub const DEMO_TOML: &str = include_str!("../../config/subject.toml");
@@ -108,7 +114,7 @@ impl Config {
     /// Load and validate `path` with `overrides` (`key=value` strings) applied on top.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| {
+        let text = read_regular_text(path, MAX_CONFIG_BYTES).map_err(|e| {
             ConfigError::new(
                 Location::WholeFile { path: name.clone() },
                 None,
@@ -148,6 +154,7 @@ impl Config {
             let path = apply_override(&mut table, arg)?;
             overridden.push((path, arg.clone()));
         }
+        shape::check_shape(&table).map_err(|(path, kind)| ctx.locate(&path, kind, &overridden))?;
         let value = toml::Value::Table(table);
         let mut cfg: Config = serde_path_to_error::deserialize(value)
             .map_err(|e| ctx.deserialize(&e, &overridden))?;
@@ -335,11 +342,21 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<Vec<PathSeg>, Co
             "`{key}` is not a dotted key like safety.pw_max_us"
         )));
     }
-    // A value that is not valid TOML is taken as a string (architecture.md §8).
-    let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+    // A value that is not valid TOML is taken as a string (architecture.md §8) — unless it
+    // is written as a number that TOML cannot hold (`1e309`, an integer beyond 64 bits).
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {raw}"))
         .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+        .and_then(|mut t| t.remove("v"));
+    let value = match parsed {
+        Some(v) => v,
+        None if looks_numeric(raw.trim()) => {
+            return Err(bad(format!(
+                "`{}` is out of range for a number",
+                raw.trim()
+            )));
+        }
+        None => toml::Value::String(raw.to_string()),
+    };
     let (last, parents) = segs
         .split_last()
         .ok_or_else(|| bad("empty key".to_string()))?;
@@ -357,6 +374,21 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<Vec<PathSeg>, Co
     }
     cur.insert(last.to_string(), value);
     Ok(parse_dotted(key))
+}
+
+/// Written as a decimal number (sign, digits, optional fraction and exponent).
+fn looks_numeric(s: &str) -> bool {
+    let s = s.strip_prefix(['+', '-']).unwrap_or(s);
+    let (mantissa, exp) = s
+        .split_once(['e', 'E'])
+        .map_or((s, None), |(m, e)| (m, Some(e)));
+    let digits = |t: &str| !t.is_empty() && t.chars().all(|c| c.is_ascii_digit() || c == '_');
+    let mantissa_ok = match mantissa.split_once('.') {
+        Some((i, f)) => digits(i) && (f.is_empty() || digits(f)),
+        None => digits(mantissa),
+    };
+    let exp_ok = exp.is_none_or(|e| digits(e.strip_prefix(['+', '-']).unwrap_or(e)));
+    mantissa_ok && exp_ok
 }
 
 /// What the error mapping needs to know about the input.

@@ -312,7 +312,7 @@ mod tests {
         rejected(
             &["safety.pw_max_us=nan"],
             "safety.pw_max_us",
-            "a positive number",
+            "a finite number, found NaN",
         );
     }
 

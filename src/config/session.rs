@@ -15,6 +15,14 @@ pub const STALL_FAULT_MIN_MS: f64 = 1.0;
 /// run for longer has not watched the knee for longer than any sensor check allows.
 pub const HARD_STALL_FAULT_MAX_MS: f64 = super::safety::HARD_SENSOR_TIMEOUT_MAX_MS;
 
+/// Shortest rt → telemetry queue [records]: a few ticks of slack at the fastest rate.
+pub const QUEUE_LEN_MIN: usize = 16;
+/// Longest rt → telemetry queue [records]. Each of the two queues (recorder, live) allocates
+/// its capacity up front, about 1.6 KiB a record (`rt::TickRecord` with its frame log), so
+/// 65 536 records are about 100 MiB each: 65 s of backlog at 1 kHz, far more than a recorder
+/// that keeps up needs, and far from the 1.6 GB per queue that 1 048 576 would allocate.
+pub const QUEUE_LEN_MAX: usize = 65_536;
+
 /// Which leg is stimulated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -257,9 +265,9 @@ impl TelemetryConfig {
         c.range(
             "telemetry.queue_len",
             self.queue_len as f64,
-            16.0,
-            1_048_576.0,
-            "",
+            QUEUE_LEN_MIN as f64,
+            QUEUE_LEN_MAX as f64,
+            " records",
         );
         if !matches!(self.compression.as_str(), "zstd" | "lz4" | "none") {
             c.fail(

@@ -1,11 +1,12 @@
 //! Loading a fuzzy system from a file: the format is chosen by extension (`.fis`, `.fll`,
 //! `.toml`), with content sniffing when the extension says nothing.
 //!
-//! Owns: format detection and the size limit. Does file I/O (start-up only, never on the rt
+//! Owns: format detection and the size limit (only regular files, see [`crate::files`]). Does file I/O (start-up only, never on the rt
 //! path).
 
-use std::io::Read as _;
 use std::path::Path;
+
+use crate::files::{ReadFileError, read_regular};
 
 use super::error::{FisLoadError, FisParseError};
 use super::fll::parse_fll_bytes;
@@ -88,22 +89,17 @@ pub fn load_path(path: &Path) -> Result<Fis, FisLoadError> {
 /// The file cannot be read, is too large, or does not parse.
 pub fn load_path_with_bytes(path: &Path) -> Result<(Fis, Vec<u8>), FisLoadError> {
     let file = path.display().to_string();
-    let io = |e: std::io::Error| FisLoadError::Io {
-        file: file.clone(),
-        reason: e.to_string(),
-    };
-    let f = std::fs::File::open(path).map_err(io)?;
-    let mut bytes = Vec::new();
-    f.take(MAX_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err(FisLoadError::TooLarge {
-            file,
-            bytes: std::fs::metadata(path).map_or(bytes.len() as u64, |m| m.len()),
-            max: MAX_FILE_BYTES,
-        });
-    }
+    let bytes = read_regular(path, MAX_FILE_BYTES).map_err(|e| match e {
+        ReadFileError::TooLarge { bytes, max } => FisLoadError::TooLarge {
+            file: file.clone(),
+            bytes,
+            max,
+        },
+        other => FisLoadError::Io {
+            file: file.clone(),
+            reason: other.to_string(),
+        },
+    })?;
     let fis = parse_as(detect_format(path, &bytes), &bytes, &file)?;
     Ok((fis, bytes))
 }

@@ -51,7 +51,9 @@ pub enum PlanError {
     Recorder(#[from] RecorderOpenError),
     /// A session length that is not one.
     #[error(
-        "the session length {value_s} s is not usable: give seconds from 0 (until stopped) to {max_s} s"
+        "the session length {} s is not usable: give seconds from 0 (until stopped) to {} s",
+        crate::config::fmt_num(*value_s),
+        crate::config::fmt_num(*max_s)
     )]
     Duration {
         /// What was given.
