@@ -233,7 +233,17 @@ pub struct TelemetryConfig {
     pub compression: String,
     /// MCAP chunk size [KiB]; a crash loses at most the chunk being written.
     pub chunk_kb: u64,
+    /// Longest time a chunk spans [s]: it closes at this age or at `chunk_kb`, whichever comes
+    /// first, so a crash (SIGKILL, power loss after the write-back) loses at most about this
+    /// much of the recording at any loop rate.
+    pub chunk_max_s: f64,
 }
+
+/// Shortest `telemetry.chunk_max_s` [s]: shorter chunks compress poorly and cost a chunk
+/// header and index entry every few ticks.
+pub const CHUNK_MAX_S_MIN: f64 = 0.05;
+/// Longest `telemetry.chunk_max_s` [s].
+pub const CHUNK_MAX_S_MAX: f64 = 60.0;
 
 impl Default for TelemetryConfig {
     fn default() -> Self {
@@ -243,6 +253,7 @@ impl Default for TelemetryConfig {
             queue_len: 8192,
             compression: "zstd".to_string(),
             chunk_kb: 256,
+            chunk_max_s: 1.0,
         }
     }
 }
@@ -282,6 +293,13 @@ impl TelemetryConfig {
             4.0,
             65_536.0,
             " KiB",
+        );
+        c.range(
+            "telemetry.chunk_max_s",
+            self.chunk_max_s,
+            CHUNK_MAX_S_MIN,
+            CHUNK_MAX_S_MAX,
+            " s",
         );
     }
 }

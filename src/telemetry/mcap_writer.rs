@@ -87,6 +87,9 @@ pub struct ChunkOptions {
     pub zstd_level: i32,
     /// A chunk closes once its uncompressed records reach this size [bytes].
     pub chunk_bytes: usize,
+    /// … or once its messages span this much log time [ns] (0: no time bound), so that a
+    /// crash loses at most about this much of the recording at any message rate.
+    pub chunk_max_ns: u64,
 }
 
 /// Bytes of a message record besides its payload: opcode 1, record length 8, channel id 2,
@@ -286,7 +289,10 @@ impl<W: Write> McapFileWriter<W> {
             None => (log_time, log_time),
             Some((a, b)) => (a.min(log_time), b.max(log_time)),
         });
-        if self.chunk.records.len() >= self.opts.chunk_bytes {
+        let span_ns = self.chunk.bounds.map_or(0, |(a, b)| b - a);
+        if self.chunk.records.len() >= self.opts.chunk_bytes
+            || (self.opts.chunk_max_ns > 0 && span_ns >= self.opts.chunk_max_ns)
+        {
             self.close_chunk()?;
         }
         Ok(())
@@ -489,6 +495,7 @@ mod tests {
                 compression,
                 zstd_level: 1,
                 chunk_bytes,
+                chunk_max_ns: 0,
             },
         )
         .expect("in-memory writer");
@@ -626,6 +633,7 @@ mod tests {
                 compression: Compression::Zstd,
                 zstd_level: 1,
                 chunk_bytes: 8192,
+                chunk_max_ns: 0,
             },
         )
         .expect("writer");
@@ -653,6 +661,7 @@ mod tests {
                 compression: Compression::None,
                 zstd_level: 1,
                 chunk_bytes: 8192,
+                chunk_max_ns: 0,
             },
         )
         .expect("writer");

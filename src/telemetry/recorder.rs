@@ -37,6 +37,7 @@
 
 use std::fs::{File, OpenOptions};
 use std::io::ErrorKind;
+use std::os::unix::fs::OpenOptionsExt as _;
 use std::path::{Path, PathBuf};
 
 use super::events::{EVENT_JSON_SCHEMA, Event, EventDeriver, session_event};
@@ -58,6 +59,10 @@ use crate::rt::TickRecord;
 /// compression speed matters more than the last few percent of size (README "Performance").
 pub const ZSTD_LEVEL: i32 = -1;
 
+/// Permissions of a new recording (before the umask): owner read/write, group read, nothing
+/// for others — a recording holds a subject's data.
+pub const RECORDING_MODE: u32 = 0o640;
+
 /// Number of channels of a recording.
 const CHANNELS: usize = 6;
 
@@ -70,6 +75,9 @@ pub struct RecorderOptions {
     pub zstd_level: i32,
     /// Uncompressed chunk size [bytes]; a crash loses at most the chunk being filled.
     pub chunk_bytes: usize,
+    /// Longest log time a chunk spans [ns] (`telemetry.chunk_max_s`): a crash loses at most
+    /// about this much, whatever the loop rate.
+    pub chunk_max_ns: u64,
     /// Replace an existing file (an explicit `--out`). When false, an existing file is never
     /// touched: the recording goes to the first free `NAME-2.mcap`, `NAME-3.mcap`, ...
     pub overwrite: bool,
@@ -87,6 +95,7 @@ impl RecorderOptions {
             compression,
             zstd_level: ZSTD_LEVEL,
             chunk_bytes: usize::try_from(t.chunk_kb.saturating_mul(1024)).unwrap_or(usize::MAX),
+            chunk_max_ns: (t.chunk_max_s * 1e9) as u64,
             overwrite,
         })
     }
@@ -215,6 +224,7 @@ impl McapRecorder {
             compression: opts.compression,
             zstd_level: opts.zstd_level,
             chunk_bytes: opts.chunk_bytes.max(1),
+            chunk_max_ns: opts.chunk_max_ns,
         };
         let library = format!("fesd/{}", env!("CARGO_PKG_VERSION"));
         let mut w = McapFileWriter::new(file, &library, chunk).map_err(fail)?;
@@ -383,7 +393,8 @@ impl McapRecorder {
         let result = w
             .metadata(SUMMARY_METADATA, summary_metadata(summary, &extra))
             .and_then(|()| w.finish())
-            .and_then(|f| f.sync_all());
+            .and_then(|f| f.sync_all())
+            .and_then(|()| sync_dir(&self.path));
         result.map_err(|e| self.io_error("closing", &e))
     }
 }
@@ -452,6 +463,16 @@ impl RecordSink for McapRecorder {
     }
 }
 
+/// fsync the directory holding `path`, so that the recording's directory entry survives a
+/// power loss along with its data.
+fn sync_dir(path: &Path) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    File::open(dir)?.sync_all()
+}
+
 /// Open `path` for a new recording: replace it when `overwrite`, otherwise take the first
 /// name of `path`, `stem-2.ext`, `stem-3.ext`, ... that does not exist.
 fn open_file(path: &Path, overwrite: bool) -> Result<(File, PathBuf), RecorderOpenError> {
@@ -460,7 +481,12 @@ fn open_file(path: &Path, overwrite: bool) -> Result<(File, PathBuf), RecorderOp
         reason: e.to_string(),
     };
     if overwrite {
-        return File::create(path)
+        return OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .mode(RECORDING_MODE)
+            .open(path)
             .map(|f| (f, path.to_path_buf()))
             .map_err(|e| create_err(path, e));
     }
@@ -473,6 +499,7 @@ fn open_file(path: &Path, overwrite: bool) -> Result<(File, PathBuf), RecorderOp
         match OpenOptions::new()
             .write(true)
             .create_new(true)
+            .mode(RECORDING_MODE)
             .open(&candidate)
         {
             Ok(f) => return Ok((f, candidate)),
