@@ -338,17 +338,25 @@ fn pipeline_run(
 }
 
 #[test]
-fn a_broken_controller_is_clamped_and_its_nans_refused() {
+fn a_broken_controller_is_clamped_and_its_nan_latches_the_controller_fault() {
     let c = cfg(&["safety.max_burst_s=5"]);
     let (recs, state) = pipeline_run(&c, 200, None);
-    assert_eq!(state, SupervisorState::Running);
     assert!(recs.iter().all(|r| pw0(r) <= 300.0 && r.pw_us[1] == 0.0));
     assert_eq!(pw0(&recs[10]), 300.0);
     assert!(recs[10].safety_events & E::PW_CLAMPED != 0);
-    // The NaN tick ramps down like a 0 request, then the ramp up resumes.
-    assert!(recs[49].safety_events & E::INVALID_REQUEST != 0);
-    assert_eq!(pw0(&recs[49]), 250.0);
-    assert_eq!(pw0(&recs[50]), 300.0);
+    assert!(recs[..49].iter().all(|r| r.fault_flags == 0));
+    // The NaN tick is the controller failing, not a request for "off": the fault latches and
+    // the output is zero on that very tick (issue 11: never silence).
+    let r = &recs[49];
+    assert_ne!(
+        r.fault_flags & FaultFlags::CONTROLLER,
+        0,
+        "{:#x}",
+        r.fault_flags
+    );
+    assert_eq!(r.pw_us, [0.0; 4]);
+    assert_eq!(state, SupervisorState::Faulted);
+    assert_eq!(recs.len(), 50, "the session ends on that tick");
 }
 
 #[test]

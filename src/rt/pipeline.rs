@@ -294,6 +294,12 @@ impl<G: Goniometer, S: Stimulator> Pipeline<G, S> {
                 applied_pw_us: self.last_applied_pw_us,
             };
             self.controller.update(&input, &mut req);
+            // A pulse width that is not a number is the controller failing, not a request for
+            // "off": latch it so that the session ends and says why (the supervisor also
+            // refuses the slot, so this tick's output is zero either way).
+            if req.pw_us.iter().any(|p| !p.is_finite()) {
+                self.supervisor.latch(FaultFlags::CONTROLLER);
+            }
         }
         for i in 0..MAX_CHANNELS {
             // Current and frequency are session settings (`[stimulator]`), not controller outputs.

@@ -38,13 +38,16 @@ impl FaultFlags {
     pub const DEADMAN: u32 = 1 << 8;
     /// An emergency stop (operator or device e-stop).
     pub const EMERGENCY_STOP: u32 = 1 << 9;
+    /// The controller asked for a pulse width that is not a number (NaN or infinite): a bug
+    /// or a rule base that fails on this input. Latched rather than treated as "off", so the
+    /// session ends with the reason instead of silently not stimulating.
+    pub const CONTROLLER: u32 = 1 << 10;
     /// The goniometer adapter failed (port gone, garbage, a restart during stimulation).
-    /// (Bit 10 is reserved for the controller fault.)
     pub const GONIOMETER: u32 = 1 << 11;
 
     /// Every defined bit with its snake_case name and a one-line description, in bit order.
     /// [`crate::safety::fault_message`] and the recorder's `/fesd/event` names come from this table.
-    pub const ALL: [(u32, &'static str, &'static str); 11] = [
+    pub const ALL: [(u32, &'static str, &'static str); 12] = [
         (
             Self::SENSOR_STALE,
             "sensor_stale",
@@ -83,6 +86,11 @@ impl FaultFlags {
             "deadman (no fresh sample or no device answer for safety.deadman_ms)",
         ),
         (Self::EMERGENCY_STOP, "emergency_stop", "emergency stop"),
+        (
+            Self::CONTROLLER,
+            "controller",
+            "controller output not a number (NaN or infinite pulse width)",
+        ),
         (
             Self::GONIOMETER,
             "goniometer",
