@@ -29,8 +29,16 @@ fn the_python_plotting_example_draws_a_recording() {
         .arg(&png)
         .output()
         .expect("python runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let bytes = std::fs::read(&png).expect("the figure exists");
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
-    assert!(bytes.len() > 20_000, "a figure with content: {} bytes", bytes.len());
+    assert!(
+        bytes.len() > 20_000,
+        "a figure with content: {} bytes",
+        bytes.len()
+    );
 }

@@ -15,6 +15,14 @@ pub const STALL_FAULT_MIN_MS: f64 = 1.0;
 /// run for longer has not watched the knee for longer than any sensor check allows.
 pub const HARD_STALL_FAULT_MAX_MS: f64 = super::safety::HARD_SENSOR_TIMEOUT_MAX_MS;
 
+/// Shortest rt → telemetry queue [records]: a few ticks of slack at the fastest rate.
+pub const QUEUE_LEN_MIN: usize = 16;
+/// Longest rt → telemetry queue [records]. Each of the two queues (recorder, live) allocates
+/// its capacity up front, about 1.6 KiB a record (`rt::TickRecord` with its frame log), so
+/// 65 536 records are about 100 MiB each: 65 s of backlog at 1 kHz, far more than a recorder
+/// that keeps up needs, and far from the 1.6 GB per queue that 1 048 576 would allocate.
+pub const QUEUE_LEN_MAX: usize = 65_536;
+
 /// Which leg is stimulated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -225,7 +233,17 @@ pub struct TelemetryConfig {
     pub compression: String,
     /// MCAP chunk size [KiB]; a crash loses at most the chunk being written.
     pub chunk_kb: u64,
+    /// Longest time a chunk spans [s]: it closes at this age or at `chunk_kb`, whichever comes
+    /// first, so a crash (SIGKILL, power loss after the write-back) loses at most about this
+    /// much of the recording at any loop rate.
+    pub chunk_max_s: f64,
 }
+
+/// Shortest `telemetry.chunk_max_s` [s]: shorter chunks compress poorly and cost a chunk
+/// header and index entry every few ticks.
+pub const CHUNK_MAX_S_MIN: f64 = 0.05;
+/// Longest `telemetry.chunk_max_s` [s].
+pub const CHUNK_MAX_S_MAX: f64 = 60.0;
 
 impl Default for TelemetryConfig {
     fn default() -> Self {
@@ -235,6 +253,7 @@ impl Default for TelemetryConfig {
             queue_len: 8192,
             compression: "zstd".to_string(),
             chunk_kb: 256,
+            chunk_max_s: 1.0,
         }
     }
 }
@@ -257,9 +276,9 @@ impl TelemetryConfig {
         c.range(
             "telemetry.queue_len",
             self.queue_len as f64,
-            16.0,
-            1_048_576.0,
-            "",
+            QUEUE_LEN_MIN as f64,
+            QUEUE_LEN_MAX as f64,
+            " records",
         );
         if !matches!(self.compression.as_str(), "zstd" | "lz4" | "none") {
             c.fail(
@@ -274,6 +293,13 @@ impl TelemetryConfig {
             4.0,
             65_536.0,
             " KiB",
+        );
+        c.range(
+            "telemetry.chunk_max_s",
+            self.chunk_max_s,
+            CHUNK_MAX_S_MIN,
+            CHUNK_MAX_S_MAX,
+            " s",
         );
     }
 }
