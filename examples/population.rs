@@ -1,0 +1,77 @@
+//! The c2c controller on a simulated subject population (issue 12): prints, per subject class
+//! (plant, `leg.fmax_scale`, fatigue, spasticity; seeds and initial angles pooled), the worst
+//! |max extension − target| from cycle 10 on, for each target's shipped configuration.
+//!
+//! ```text
+//! cargo run --release --example population                    # the shipped configurations
+//! cargo run --release --example population -- --set controller.c2c.adaptive=false
+//! cargo run --release --example population -- --duration 120 --threads 2 --detail
+//! ```
+//!
+//! `--set K=V` applies to every run (after the subject's keys); `--detail` also prints every
+//! subject whose error is above the target's bound. Deterministic: the same arguments print
+//! the same table.
+
+#[path = "../tests/util/population.rs"]
+mod population;
+
+use std::path::{Path, PathBuf};
+
+/// The shipped configuration of each target, and the issue's bound for it [deg].
+const TARGETS: [(&str, f64); 4] = [
+    ("c2c-30.toml", 2.0),
+    ("c2c-50.toml", 2.0),
+    ("c2c-65.toml", 2.0),
+    ("c2c-10.toml", 12.0),
+];
+
+fn main() {
+    let mut duration_s = 90.0;
+    let mut threads = population::default_threads();
+    let mut extra: Vec<String> = Vec::new();
+    let mut detail = false;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--duration" => duration_s = args.next().and_then(|v| v.parse().ok()).unwrap_or(90.0),
+            "--threads" => threads = args.next().and_then(|v| v.parse().ok()).unwrap_or(1),
+            "--set" => extra.extend(args.next()),
+            "--detail" => detail = true,
+            other => {
+                eprintln!("unknown argument {other}; see the module doc");
+                std::process::exit(2);
+            }
+        }
+    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/examples");
+    let subjects = population::population();
+    let mut columns = Vec::new();
+    let mut results = Vec::new();
+    for (file, bound) in TARGETS {
+        let path: PathBuf = dir.join(file);
+        let out = population::run_all(&path, &subjects, duration_s, &extra, threads);
+        let target = out.first().map_or(f64::NAN, |o| o.target_deg);
+        let over: Vec<_> = out.iter().filter(|o| o.worst_error_deg > bound).collect();
+        eprintln!(
+            "{file}: target {target:.0} deg, {} subjects, {} above {bound} deg",
+            out.len(),
+            over.len()
+        );
+        if detail {
+            for o in &over {
+                eprintln!(
+                    "  {}: worst {:.2} deg, extension {:.1}..{:.1} deg, {} cycles, faults {:#x}",
+                    o.subject.label(),
+                    o.worst_error_deg,
+                    o.best_extension_deg,
+                    o.worst_extension_deg,
+                    o.cycles,
+                    o.fault_flags
+                );
+            }
+        }
+        columns.push(format!("{target:.0}° (`{file}`)"));
+        results.push(out);
+    }
+    print!("{}", population::table(&columns, &results));
+}
