@@ -9,7 +9,8 @@
 //! ```
 //!
 //! `--set K=V` applies to every run (after the subject's keys); `--detail` also prints every
-//! subject whose error is above the target's bound. Deterministic: the same arguments print
+//! subject whose error is above the target's bound, `--all` every subject, `--trace TEXT`
+//! the cycles of the subjects whose label contains TEXT. Deterministic: the same arguments print
 //! the same table.
 
 #[path = "../tests/util/population.rs"]
@@ -30,6 +31,8 @@ fn main() {
     let mut threads = population::default_threads();
     let mut extra: Vec<String> = Vec::new();
     let mut detail = false;
+    let mut all = false;
+    let mut trace: Option<String> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -37,6 +40,8 @@ fn main() {
             "--threads" => threads = args.next().and_then(|v| v.parse().ok()).unwrap_or(1),
             "--set" => extra.extend(args.next()),
             "--detail" => detail = true,
+            "--all" => all = true,
+            "--trace" => trace = args.next(),
             other => {
                 eprintln!("unknown argument {other}; see the module doc");
                 std::process::exit(2);
@@ -57,16 +62,39 @@ fn main() {
             out.len(),
             over.len()
         );
-        if detail {
-            for o in &over {
+        if detail || all {
+            for o in out.iter().filter(|o| all || o.worst_error_deg > bound) {
+                let last = o.records.last();
                 eprintln!(
-                    "  {}: worst {:.2} deg, extension {:.1}..{:.1} deg, {} cycles, faults {:#x}",
+                    "  {}: worst {:.2} deg, extension {:.1}..{:.1} deg, {} cycles, faults {:#x}, \
+                     last estimate {:.0} deg/s gain {:.2} burst {:.3} s",
                     o.subject.label(),
                     o.worst_error_deg,
                     o.best_extension_deg,
                     o.worst_extension_deg,
                     o.cycles,
-                    o.fault_flags
+                    o.fault_flags,
+                    last.map_or(f64::NAN, |c| c.sensitivity_deg_per_s),
+                    last.map_or(f64::NAN, |c| c.output_gain),
+                    last.map_or(f64::NAN, |c| c.next_burst_s),
+                );
+            }
+        }
+        for o in out
+            .iter()
+            .filter(|o| trace.as_ref().is_some_and(|t| o.subject.label().contains(t.as_str())))
+        {
+            eprintln!("  trace {} ({file}):", o.subject.label());
+            for c in &o.records {
+                eprintln!(
+                    "    cycle {:>3} flex {:6.1} ext {:6.1} burst {:.3} next {:.3} s est {:6.0} gain {:.2}",
+                    c.cycle,
+                    c.max_flexion_deg,
+                    c.max_extension_deg,
+                    c.burst_s,
+                    c.next_burst_s,
+                    c.sensitivity_deg_per_s,
+                    c.output_gain
                 );
             }
         }

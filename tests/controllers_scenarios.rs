@@ -275,7 +275,12 @@ fn c2c_rule_base_can_be_replaced_by_a_users_fis_file() {
     let rec = simulate(
         dir.path(),
         &cfg,
-        &["session.duration_s=30", "controller.c2c.k_u_s=0.05"],
+        // The fixed gain, so every increment is exactly k_u_s (the adaptive gain would scale it).
+        &[
+            "session.duration_s=30",
+            "controller.c2c.k_u_s=0.05",
+            "controller.c2c.adaptive=false",
+        ],
     );
     let cycles = rec.cycles();
     assert!(cycles.len() >= 5, "{} cycles", cycles.len());

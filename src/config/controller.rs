@@ -48,6 +48,11 @@ pub enum C2cForm {
     Absolute,
 }
 
+/// Default reference sensitivity [deg/s]: the on-line estimate on the leg the shipped c2c
+/// gains were tuned on (riener plant, `leg.fmax_scale = 0.45`, 135 µs, target 65°: 52-58 deg/s
+/// over fatigue and spasticity on and off; `cargo run --release --example population -- --all`).
+pub const DEFAULT_SENSITIVITY_REF_DEG_PER_S: f64 = 55.0;
+
 /// `[controller.c2c]` (models.md §6.4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -74,6 +79,36 @@ pub struct C2cConfig {
     pub restart_s: f64,
     /// Incremental or absolute update.
     pub form: C2cForm,
+    /// Adapt the output gain to the leg (issue 12): scale the FLC output by
+    /// s_ref / ŝ, ŝ the on-line estimate of d(max extension)/d(burst duration). Incremental
+    /// form only; the burst stays bounded by `t_on_max_s`.
+    pub adaptive: bool,
+    /// |d(max extension)/d(burst duration)| of the leg the gains were tuned on [deg/s]:
+    /// the sensitivity at which the gain is 1.
+    pub sensitivity_ref_deg_per_s: f64,
+    /// Lowest adaptive gain (strong legs) [1].
+    pub gain_min: f64,
+    /// Highest adaptive gain (weak legs) [1].
+    pub gain_max: f64,
+    /// RLS forgetting factor per informative cycle, in (0, 1] [1].
+    pub forgetting: f64,
+    /// A cycle informs the estimate only when its burst changed by at least this much [s].
+    pub adapt_min_step_s: f64,
+    /// Informative cycles before the estimate replaces the fixed gain [cycles].
+    pub adapt_min_updates: u32,
+    /// Find the burst pulse width with a staircase of single bursts before the controlled
+    /// swing (issue 12). Only when `controller.burst_pw_us` is not given.
+    pub dose_finding: bool,
+    /// First (lowest) pulse width of the staircase [µs].
+    pub dose_pw_start_us: f64,
+    /// Pulse-width step of the staircase [µs].
+    pub dose_pw_step_us: f64,
+    /// Duration of each test burst [s] (a moderate burst, well below `t_on_max_s`).
+    pub dose_burst_s: f64,
+    /// The staircase stops at the first burst that moves the knee by at least this much [deg].
+    pub dose_movement_deg: f64,
+    /// Rest after each test burst, for the leg to settle [s].
+    pub dose_rest_s: f64,
 }
 
 impl Default for C2cConfig {
@@ -90,6 +125,19 @@ impl Default for C2cConfig {
             start_delay_s: 1.0,
             restart_s: 3.0,
             form: C2cForm::Incremental,
+            adaptive: true,
+            sensitivity_ref_deg_per_s: DEFAULT_SENSITIVITY_REF_DEG_PER_S,
+            gain_min: 0.2,
+            gain_max: 2.0,
+            forgetting: 0.9,
+            adapt_min_step_s: 0.002,
+            adapt_min_updates: 3,
+            dose_finding: false,
+            dose_pw_start_us: 60.0,
+            dose_pw_step_us: 10.0,
+            dose_burst_s: 0.3,
+            dose_movement_deg: 30.0,
+            dose_rest_s: 4.0,
         }
     }
 }
@@ -360,6 +408,64 @@ impl ControllerConfig {
             " s",
         );
         c.range("controller.c2c.restart_s", p.restart_s, 0.5, 600.0, " s");
+        self.check_c2c_adaptation(c);
+    }
+
+    fn check_c2c_adaptation(&self, c: &mut Checker) {
+        let p = &self.c2c;
+        c.range(
+            "controller.c2c.sensitivity_ref_deg_per_s",
+            p.sensitivity_ref_deg_per_s,
+            1.0,
+            10_000.0,
+            " deg/s",
+        );
+        c.range("controller.c2c.gain_min", p.gain_min, 0.01, 1.0, "");
+        c.range("controller.c2c.gain_max", p.gain_max, 1.0, 10.0, "");
+        c.range("controller.c2c.forgetting", p.forgetting, 0.5, 1.0, "");
+        c.range(
+            "controller.c2c.adapt_min_step_s",
+            p.adapt_min_step_s,
+            1e-4,
+            1.0,
+            " s",
+        );
+        c.range(
+            "controller.c2c.adapt_min_updates",
+            f64::from(p.adapt_min_updates),
+            1.0,
+            1000.0,
+            "",
+        );
+        c.range(
+            "controller.c2c.dose_pw_start_us",
+            p.dose_pw_start_us,
+            0.0,
+            500.0,
+            " us",
+        );
+        c.range(
+            "controller.c2c.dose_pw_step_us",
+            p.dose_pw_step_us,
+            1.0,
+            100.0,
+            " us",
+        );
+        c.range(
+            "controller.c2c.dose_burst_s",
+            p.dose_burst_s,
+            0.05,
+            p.t_on_max_s,
+            " s",
+        );
+        c.range(
+            "controller.c2c.dose_movement_deg",
+            p.dose_movement_deg,
+            1.0,
+            120.0,
+            " deg",
+        );
+        c.range("controller.c2c.dose_rest_s", p.dose_rest_s, 0.5, 60.0, " s");
     }
 
     fn check_trajectory(&self, c: &mut Checker, pw_max_us: f64) {

@@ -18,6 +18,7 @@
 //! with the current T_on. Everything is decided from the filtered angle and the given time; the
 //! update allocates nothing.
 
+use super::adapt::SensitivityEstimator;
 use super::cycle::{CycleDetector, CycleEvent, DetectorConfig};
 use super::rules::RuleBase;
 use super::{
@@ -87,6 +88,7 @@ pub struct C2cController {
     restarted: bool,
     t_on_history: [f64; TREND_CYCLES],
     history_len: usize,
+    adapt: SensitivityEstimator,
 }
 
 impl C2cController {
@@ -98,7 +100,13 @@ impl C2cController {
             min_half_period_s: p.c2c.min_half_period_s,
         });
         let t_on_s = p.c2c.t_on_init_s;
+        // The gain scales an increment; the absolute form has none to scale.
+        let adapt = SensitivityEstimator::new(&C2cConfig {
+            adaptive: p.c2c.adaptive && p.c2c.form == C2cForm::Incremental,
+            ..p.c2c.clone()
+        });
         Self {
+            adapt,
             p,
             rules,
             detector,
@@ -140,8 +148,12 @@ impl C2cController {
         );
         self.fallback = out.fallback;
         let du = out.value.clamp(-1.0, 1.0);
+        // The burst of this cycle and the extension it gave inform the sensitivity estimate.
+        let adapt = self.adapt.observe(self.t_on_s, self.flexion_deg, ext_deg);
         self.t_on_s = match c.form {
-            C2cForm::Incremental => (self.t_on_s + c.k_u_s * du).clamp(0.0, c.t_on_max_s),
+            C2cForm::Incremental => {
+                (self.t_on_s + adapt.gain * c.k_u_s * du).clamp(0.0, c.t_on_max_s)
+            }
             C2cForm::Absolute => (c.k_u_abs_s * (du + 1.0) / 2.0).clamp(0.0, c.t_on_max_s),
         };
         if self.history_len == TREND_CYCLES {
@@ -163,6 +175,8 @@ impl C2cController {
             } else {
                 f64::NAN
             },
+            sensitivity_deg_per_s: adapt.sensitivity_deg_per_s,
+            output_gain: adapt.gain,
         }
     }
 }
@@ -177,6 +191,7 @@ impl Controller for C2cController {
         self.burst_acc_s = 0.0;
         self.history_len = 0;
         self.restarted = false;
+        self.adapt.reset();
     }
 
     fn update(&mut self, x: &ControlInput, out: &mut PwRequest) {
@@ -445,6 +460,100 @@ mod tests {
             c.update(&input(f64::from(n) * 0.01, f64::NAN, 0.0), &mut out);
             assert_eq!(out.pw_us[0], 0.0);
         }
+    }
+
+    /// A leg whose extension is 100 − s·T_on: a linear plant of sensitivity `s_deg_per_s`.
+    fn run_linear_leg(s_deg_per_s: f64, adaptive: bool, cycles: u32) -> Vec<CycleRecord> {
+        let mut p = params();
+        p.c2c.adaptive = adaptive;
+        // The shipped c2c-65 gains: loop gain 0.01·s per cycle, unstable above 200 deg/s.
+        p.c2c.k_e_per_deg = 0.1;
+        p.c2c.k_u_s = 0.1;
+        let mut c = C2cController::new(p, Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 100.0,
+            velocity_dps: 0.0,
+        });
+        let mut out = PwRequest::zero();
+        let mut records = Vec::new();
+        let mut t = 0.0;
+        while t < 1.0 {
+            c.update(&input(t, 100.0, 0.0), &mut out);
+            t += 0.01;
+        }
+        for _ in 0..cycles {
+            let e = 100.0 - s_deg_per_s * c.t_on_s();
+            for n in 0..100 {
+                let phase = f64::from(n) / 100.0;
+                let a = e + (100.0 - e) * (0.5 + 0.5 * (2.0 * std::f64::consts::PI * phase).cos());
+                c.update(&input(t, a, out.pw_us[0]), &mut out);
+                if let Some(r) = out.cycle {
+                    records.push(r);
+                }
+                t += 0.01;
+            }
+        }
+        records
+    }
+
+    #[test]
+    fn the_adaptive_gain_tames_a_strong_leg_and_the_fixed_gain_does_not() {
+        // 400 deg/s: seven times the reference leg; the fixed gain overshoots every cycle.
+        let fixed = run_linear_leg(400.0, false, 40);
+        let adaptive = run_linear_leg(400.0, true, 40);
+        let worst = |r: &[CycleRecord]| {
+            r.iter()
+                .skip(20)
+                .map(|c| c.error_deg.abs())
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            worst(&adaptive) < 0.5 * worst(&fixed),
+            "adaptive {:.2} vs fixed {:.2}",
+            worst(&adaptive),
+            worst(&fixed)
+        );
+        let last = adaptive.last().expect("cycles");
+        assert!(last.output_gain < 0.5, "{last:?}");
+        assert!(last.sensitivity_deg_per_s < -200.0, "{last:?}");
+        assert!(fixed.iter().all(|c| c.output_gain == 1.0));
+    }
+
+    #[test]
+    fn adaptation_never_lengthens_the_burst_beyond_t_on_max() {
+        // A very weak leg: the gain goes to its maximum, the burst to its cap and no further.
+        let recs = run_linear_leg(5.0, true, 40);
+        let cap = C2cConfig::default().t_on_max_s;
+        assert!(recs.iter().all(|c| c.next_burst_s <= cap), "{recs:?}");
+        assert!(recs.iter().all(|c| c.output_gain <= C2cConfig::default().gain_max));
+    }
+
+    #[test]
+    fn update_allocates_nothing_with_adaptation() {
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 100.0,
+            velocity_dps: 0.0,
+        });
+        let mut out = PwRequest::zero();
+        let inputs: Vec<ControlInput> = (0..5000)
+            .map(|n| {
+                let t = f64::from(n) * 0.01;
+                let e = 60.0 + 10.0 * (f64::from(n) * 0.001).sin();
+                let a = e + (100.0 - e) * (0.5 + 0.5 * (2.0 * std::f64::consts::PI * t).cos());
+                input(t, if n % 997 == 0 { f64::NAN } else { a }, 0.0)
+            })
+            .collect();
+        let (allocs, cycles) = crate::test_alloc::allocations_during(|| {
+            let mut cycles = 0;
+            for x in &inputs {
+                c.update(x, &mut out);
+                cycles += u32::from(out.cycle.is_some());
+            }
+            cycles
+        });
+        assert!(cycles > 20, "{cycles} cycles");
+        assert_eq!(allocs, 0);
     }
 
     #[test]

@@ -11,12 +11,14 @@
 //! Units: angles in degrees (0 = full extension, positive = flexion), rates in deg/s,
 //! pulse width in µs, current in mA, frequency in Hz, time in s or ns as the name says.
 
+mod adapt;
 mod c2c;
 mod cycle;
 mod rules;
 mod simple;
 mod trajectory;
 
+pub use adapt::{AdaptState, SensitivityEstimator};
 pub use c2c::{C2cController, C2cParams};
 pub use cycle::{CycleDetector, CycleEvent, DetectorConfig};
 pub use rules::{FisRules, RuleBase, RuleOutput};
@@ -94,6 +96,12 @@ pub struct CycleRecord {
     /// c2c online fatigue indicator: slope of the burst duration over the last 10 cycles
     /// [s per cycle]; rising at constant error means the muscle tires (NaN until known).
     pub t_on_trend_s_per_cycle: f64,
+    /// c2c adaptive gain: estimate of d(max extension)/d(burst duration) [deg/s] (NaN when
+    /// not estimated).
+    pub sensitivity_deg_per_s: f64,
+    /// c2c adaptive gain: factor applied to the FLC output this cycle (1 = fixed gain; NaN
+    /// for other controllers).
+    pub output_gain: f64,
 }
 
 /// Flags a controller raises in its request (bit set, recorded).

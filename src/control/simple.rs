@@ -61,6 +61,8 @@ impl CycleTracker {
                     burst_s: self.burst_s,
                     next_burst_s: f64::NAN,
                     t_on_trend_s_per_cycle: f64::NAN,
+                    sensitivity_deg_per_s: f64::NAN,
+                    output_gain: f64::NAN,
                 };
                 self.burst_s = 0.0;
                 Some(rec)

@@ -173,6 +173,8 @@ impl Controller for TrajectoryController {
                     burst_s: self.burst_acc_s,
                     next_burst_s: f64::NAN,
                     t_on_trend_s_per_cycle: f64::NAN,
+                    sensitivity_deg_per_s: f64::NAN,
+                    output_gain: f64::NAN,
                 });
                 self.sq_err_sum = 0.0;
                 self.err_n = 0;

@@ -298,6 +298,12 @@ cdr_message! {
         /// c2c fatigue indicator: slope of the burst duration over the last 10 cycles
         /// [s per cycle]; NaN until known.
         pub t_on_trend_s_per_cycle: f64,
+        /// c2c adaptive gain: estimate of d(max extension)/d(burst duration) [deg/s]; NaN
+        /// when not estimated.
+        pub sensitivity_deg_per_s: f64,
+        /// c2c adaptive gain: factor applied to the fuzzy output (1 = fixed gain); NaN for
+        /// other controllers.
+        pub output_gain: f64,
         /// Tick on which the cycle completed.
         pub tick: u64,
         /// Time of that tick since session start [ns].
@@ -317,6 +323,8 @@ impl CycleMsg {
             burst_s: c.burst_s,
             next_burst_s: c.next_burst_s,
             t_on_trend_s_per_cycle: c.t_on_trend_s_per_cycle,
+            sensitivity_deg_per_s: c.sensitivity_deg_per_s,
+            output_gain: c.output_gain,
             tick,
             t_ns,
         }
