@@ -278,6 +278,9 @@ impl Default for StimTestConfig {
     }
 }
 
+/// c2c burst pulse width when `controller.burst_pw_us` is absent and no dose finding runs [µs].
+pub const DEFAULT_BURST_PW_US: f64 = 150.0;
+
 /// `[controller]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -288,8 +291,10 @@ pub struct ControllerConfig {
     pub target_deg: f64,
     /// Pulse width of `constant` [µs].
     pub pw_us: f64,
-    /// Burst pulse width of `c2c` [µs].
-    pub burst_pw_us: f64,
+    /// Burst pulse width of `c2c` [µs]; [`DEFAULT_BURST_PW_US`] when absent. Given
+    /// explicitly, it disables `controller.c2c.dose_finding`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub burst_pw_us: Option<f64>,
     /// A MATLAB `.fis` or fuzzylite `.fll` file replacing the controller's built-in rule base,
     /// relative to the configuration file.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -308,7 +313,7 @@ impl Default for ControllerConfig {
             kind: ControllerKind::PendulumTest,
             target_deg: 65.0,
             pw_us: 0.0,
-            burst_pw_us: 150.0,
+            burst_pw_us: None,
             fis: None,
             c2c: C2cConfig::default(),
             trajectory: TrajectoryConfig::default(),
@@ -330,17 +335,12 @@ impl ControllerConfig {
                 "safety.pw_max_us",
             );
         }
-        c.range(
-            "controller.burst_pw_us",
-            self.burst_pw_us,
-            0.0,
-            500.0,
-            " us",
-        );
+        let burst_pw_us = self.burst_pw_us.unwrap_or(DEFAULT_BURST_PW_US);
+        c.range("controller.burst_pw_us", burst_pw_us, 0.0, 500.0, " us");
         if self.kind == ControllerKind::C2c {
             c.at_most(
                 "controller.burst_pw_us",
-                self.burst_pw_us,
+                burst_pw_us,
                 pw_max_us,
                 " us",
                 "safety.pw_max_us",

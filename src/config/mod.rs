@@ -29,8 +29,8 @@ use serde::{Deserialize, Serialize};
 
 pub use check::{Checker, Failure};
 pub use controller::{
-    C2cConfig, C2cForm, ControllerConfig, ControllerKind, StimPatternKind, StimTestConfig,
-    TrajectoryConfig,
+    C2cConfig, C2cForm, ControllerConfig, ControllerKind, DEFAULT_BURST_PW_US,
+    DEFAULT_SENSITIVITY_REF_DEG_PER_S, StimPatternKind, StimTestConfig, TrajectoryConfig,
 };
 pub use devices::{
     Calibration, GoniometerConfig, GoniometerKind, MAX_CHANNELS, StimulatorConfig, StimulatorKind,

@@ -36,8 +36,13 @@ pub const TREND_CYCLES: usize = 10;
 pub struct C2cParams {
     /// Desired maximum extension θ_d [deg].
     pub target_deg: f64,
-    /// Burst pulse width [µs].
+    /// Burst pulse width [µs] (the staircase's starting point is `c2c.dose_pw_start_us`
+    /// instead when `dose_finding` is set).
     pub burst_pw_us: f64,
+    /// Run the dose-finding staircase before the controlled swing.
+    pub dose_finding: bool,
+    /// The subject's pulse-width cap (`safety.pw_max_us`) [µs]: the staircase never asks more.
+    pub pw_cap_us: f64,
     /// Pulse frequency [Hz] (for the too-short-burst check).
     pub frequency_hz: f64,
     /// Channel slot of the quadriceps.
@@ -50,6 +55,15 @@ pub struct C2cParams {
 enum Stage {
     /// Before the first burst.
     Waiting,
+    /// Dose finding: test burst `step` at `pw_us` from `t_start_s`, starting at `start_deg`;
+    /// `min_deg` is the smallest angle (furthest extension) seen since.
+    Dose {
+        step: u32,
+        pw_us: f64,
+        t_start_s: f64,
+        start_deg: f64,
+        min_deg: f64,
+    },
     /// From TRIGGER to the confirmed maximum extension; the burst runs for T_on from `t_trigger_s`.
     Extension { t_trigger_s: f64 },
     /// From the confirmed maximum extension to the next maximum flexion; output zero.
@@ -89,6 +103,7 @@ pub struct C2cController {
     t_on_history: [f64; TREND_CYCLES],
     history_len: usize,
     adapt: SensitivityEstimator,
+    burst_pw_us: f64,
 }
 
 impl C2cController {
@@ -107,6 +122,7 @@ impl C2cController {
         });
         Self {
             adapt,
+            burst_pw_us: p.burst_pw_us,
             p,
             rules,
             detector,
@@ -177,7 +193,92 @@ impl C2cController {
             },
             sensitivity_deg_per_s: adapt.sensitivity_deg_per_s,
             output_gain: adapt.gain,
+            burst_pw_us: self.burst_pw_us,
+            dose_step: 0,
         }
+    }
+
+    /// Burst pulse width of the controlled swing [µs] (the dose found, once it is).
+    #[must_use]
+    pub fn burst_pw_us(&self) -> f64 {
+        self.burst_pw_us
+    }
+
+    /// The session starts: the staircase's first test burst, or the controlled swing.
+    fn start(&mut self, angle_deg: f64, t_s: f64) {
+        if self.p.dose_finding {
+            self.stage = Stage::Dose {
+                step: 1,
+                pw_us: self.p.c2c.dose_pw_start_us.min(self.p.pw_cap_us),
+                t_start_s: t_s,
+                start_deg: angle_deg,
+                min_deg: angle_deg,
+            };
+        } else {
+            self.trigger(angle_deg, t_s);
+        }
+    }
+
+    /// One tick of dose finding; a completed step returns its record (`dose_step` > 0).
+    ///
+    /// Each step is one burst of `dose_burst_s` at the step's pulse width, then `dose_rest_s`
+    /// of rest; the movement is the start angle minus the furthest extension seen. The
+    /// staircase stops at the first step that moves the knee by `dose_movement_deg`, or at
+    /// the cap (`safety.pw_max_us`), which it never exceeds; the controlled swing then runs
+    /// at that pulse width.
+    fn dose_tick(&mut self, angle_deg: f64, t_s: f64) -> Option<CycleRecord> {
+        let Stage::Dose {
+            step,
+            pw_us,
+            t_start_s,
+            start_deg,
+            min_deg,
+        } = self.stage
+        else {
+            return None;
+        };
+        let c = &self.p.c2c;
+        let min_deg = min_deg.min(angle_deg);
+        if t_s - t_start_s < c.dose_burst_s + c.dose_rest_s {
+            self.stage = Stage::Dose {
+                step,
+                pw_us,
+                t_start_s,
+                start_deg,
+                min_deg,
+            };
+            return None;
+        }
+        let moved_deg = start_deg - min_deg;
+        let next_pw_us = pw_us + c.dose_pw_step_us;
+        let done = moved_deg >= c.dose_movement_deg || next_pw_us > self.p.pw_cap_us;
+        let rec = CycleRecord {
+            cycle: self.cycle,
+            max_flexion_deg: start_deg,
+            max_extension_deg: min_deg,
+            error_deg: moved_deg - c.dose_movement_deg,
+            burst_s: self.burst_acc_s,
+            next_burst_s: if done { self.t_on_s } else { f64::NAN },
+            t_on_trend_s_per_cycle: f64::NAN,
+            sensitivity_deg_per_s: f64::NAN,
+            output_gain: f64::NAN,
+            burst_pw_us: pw_us,
+            dose_step: step,
+        };
+        self.burst_acc_s = 0.0;
+        if done {
+            self.burst_pw_us = pw_us;
+            self.trigger(angle_deg, t_s);
+        } else {
+            self.stage = Stage::Dose {
+                step: step + 1,
+                pw_us: next_pw_us,
+                t_start_s: t_s,
+                start_deg: angle_deg,
+                min_deg: angle_deg,
+            };
+        }
+        Some(rec)
     }
 }
 
@@ -192,6 +293,7 @@ impl Controller for C2cController {
         self.history_len = 0;
         self.restarted = false;
         self.adapt.reset();
+        self.burst_pw_us = self.p.burst_pw_us;
     }
 
     fn update(&mut self, x: &ControlInput, out: &mut PwRequest) {
@@ -208,9 +310,10 @@ impl Controller for C2cController {
         match self.stage {
             Stage::Waiting => {
                 if t >= self.p.c2c.start_delay_s {
-                    self.trigger(x.angle_deg, t);
+                    self.start(x.angle_deg, t);
                 }
             }
+            Stage::Dose { .. } => out.cycle = self.dose_tick(x.angle_deg, t),
             Stage::Extension { t_trigger_s } => {
                 let burst_over = t - t_trigger_s >= self.t_on_s;
                 if let Some(CycleEvent::MaxExtension { angle_deg, .. }) =
@@ -229,7 +332,7 @@ impl Controller for C2cController {
             }
         }
         // The swing died out: no turning point for restart_s → a new start burst.
-        if !matches!(self.stage, Stage::Waiting)
+        if !matches!(self.stage, Stage::Waiting | Stage::Dose { .. })
             && t - self.detector.last_event_t_s() >= self.p.c2c.restart_s
         {
             let burst_running = matches!(self.stage, Stage::Extension { t_trigger_s } if t - t_trigger_s < self.t_on_s);
@@ -241,12 +344,23 @@ impl Controller for C2cController {
         match self.stage {
             Stage::Waiting => out.phase = ControllerPhase::Idle,
             Stage::Flexion => out.phase = ControllerPhase::Flexion,
+            Stage::Dose {
+                pw_us, t_start_s, ..
+            } => {
+                out.phase = ControllerPhase::Extension;
+                out.flags |= request_flags::DOSE_FINDING;
+                if t - t_start_s < self.p.c2c.dose_burst_s
+                    && let Some(p) = out.pw_us.get_mut(self.p.slot)
+                {
+                    *p = pw_us.min(self.p.pw_cap_us) as f32;
+                }
+            }
             Stage::Extension { t_trigger_s } => {
                 out.phase = ControllerPhase::Extension;
                 if t - t_trigger_s < self.t_on_s
                     && let Some(p) = out.pw_us.get_mut(self.p.slot)
                 {
-                    *p = self.p.burst_pw_us as f32;
+                    *p = self.burst_pw_us.min(self.p.pw_cap_us) as f32;
                 }
             }
         }
@@ -289,6 +403,8 @@ mod tests {
         C2cParams {
             target_deg: 65.0,
             burst_pw_us: 150.0,
+            dose_finding: false,
+            pw_cap_us: 300.0,
             frequency_hz: 20.0,
             slot: 0,
             c2c: C2cConfig::default(),
@@ -554,6 +670,92 @@ mod tests {
         });
         assert!(cycles > 20, "{cycles} cycles");
         assert_eq!(allocs, 0);
+    }
+
+    /// A leg that extends at (pw − 50 µs)·`deg_per_s_per_us` while stimulated and relaxes
+    /// back to 90° otherwise; returns the dose records and the controller after `seconds`.
+    fn run_dose(
+        deg_per_s_per_us: f64,
+        pw_cap_us: f64,
+        seconds: u32,
+    ) -> (Vec<CycleRecord>, C2cController) {
+        let mut p = params();
+        p.dose_finding = true;
+        p.pw_cap_us = pw_cap_us;
+        let mut c = C2cController::new(p, Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 90.0,
+            velocity_dps: 0.0,
+        });
+        let mut out = PwRequest::zero();
+        let mut recs = Vec::new();
+        let mut angle = 90.0;
+        let mut dosing = true;
+        for n in 0..seconds * 100 {
+            let t = f64::from(n) * 0.01;
+            let applied = out.pw_us[0];
+            c.update(&input(t, angle, applied), &mut out);
+            if let Some(r) = out.cycle
+                && r.dose_step > 0
+            {
+                recs.push(r);
+            }
+            dosing &= out.flags & request_flags::DOSE_FINDING != 0 || t < 1.0;
+            if dosing {
+                assert!(f64::from(out.pw_us[0]) <= pw_cap_us, "never above the cap");
+            }
+            let pw = f64::from(out.pw_us[0]);
+            angle += if pw > 0.0 {
+                -(pw - 50.0).max(0.0) * deg_per_s_per_us * 0.01
+            } else {
+                (90.0 - angle) * 0.01 / 0.5
+            };
+        }
+        (recs, c)
+    }
+
+    #[test]
+    fn dose_finding_climbs_until_the_knee_moves_enough() {
+        // 0.3 s bursts; 30 deg wanted → (pw − 50)·k·0.3 ≥ 30 → pw ≥ 50 + 100/k.
+        let (recs, c) = run_dose(2.0, 300.0, 60);
+        assert!(recs.len() >= 2, "{recs:?}");
+        for (i, r) in recs.iter().enumerate() {
+            assert_eq!(r.dose_step as usize, i + 1);
+            assert!((r.burst_pw_us - (60.0 + 10.0 * i as f64)).abs() < 1e-9, "{r:?}");
+        }
+        let last = recs.last().expect("steps");
+        assert!(last.next_burst_s.is_finite(), "the last step ends it");
+        assert!(last.error_deg >= 0.0, "{last:?}");
+        assert!(recs[..recs.len() - 1].iter().all(|r| r.error_deg < 0.0));
+        assert_eq!(c.burst_pw_us(), last.burst_pw_us);
+        assert!((c.burst_pw_us() - 100.0).abs() <= 10.0, "{}", c.burst_pw_us());
+        // A stronger leg needs less.
+        let (_, strong) = run_dose(8.0, 300.0, 60);
+        assert!(strong.burst_pw_us() < c.burst_pw_us());
+    }
+
+    #[test]
+    fn dose_finding_stops_at_the_cap() {
+        let (recs, c) = run_dose(0.05, 120.0, 100);
+        let last = recs.last().expect("steps");
+        assert!(last.error_deg < 0.0, "the weak leg never moves enough");
+        assert_eq!(c.burst_pw_us(), 120.0);
+        assert!(recs.iter().all(|r| r.burst_pw_us <= 120.0));
+    }
+
+    #[test]
+    fn without_dose_finding_the_swing_starts_at_the_given_pulse_width() {
+        let mut c = C2cController::new(params(), Box::new(Linear));
+        c.reset(&KneeState {
+            angle_deg: 90.0,
+            velocity_dps: 0.0,
+        });
+        let mut out = PwRequest::zero();
+        for n in 0..150 {
+            c.update(&input(f64::from(n) * 0.01, 90.0, 0.0), &mut out);
+            assert_eq!(out.flags & request_flags::DOSE_FINDING, 0);
+        }
+        assert_eq!(c.burst_pw_us(), 150.0);
     }
 
     #[test]

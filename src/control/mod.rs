@@ -102,6 +102,14 @@ pub struct CycleRecord {
     /// c2c adaptive gain: factor applied to the FLC output this cycle (1 = fixed gain; NaN
     /// for other controllers).
     pub output_gain: f64,
+    /// c2c: pulse width of the bursts [µs] (the dose found by the staircase, once found;
+    /// NaN for other controllers).
+    pub burst_pw_us: f64,
+    /// 0 for a swing cycle; n for step n of the c2c dose-finding staircase, whose record
+    /// holds the start angle (`max_flexion_deg`), the furthest extension (`max_extension_deg`),
+    /// movement − wanted movement (`error_deg`), the delivered burst, and `next_burst_s` set
+    /// only on the step that ended the staircase.
+    pub dose_step: u32,
 }
 
 /// Flags a controller raises in its request (bit set, recorded).
@@ -114,6 +122,8 @@ pub mod request_flags {
     pub const BURST_SATURATED: u32 = 1 << 2;
     /// c2c: a restart burst was issued because the swing died out.
     pub const RESTART_BURST: u32 = 1 << 3;
+    /// c2c: the dose-finding staircase is running (test bursts, not the controlled swing).
+    pub const DOSE_FINDING: u32 = 1 << 4;
 }
 
 /// A controller's output for one tick: what it would like the stimulator to do.

@@ -63,6 +63,8 @@ impl CycleTracker {
                     t_on_trend_s_per_cycle: f64::NAN,
                     sensitivity_deg_per_s: f64::NAN,
                     output_gain: f64::NAN,
+                    burst_pw_us: f64::NAN,
+                    dose_step: 0,
                 };
                 self.burst_s = 0.0;
                 Some(rec)

@@ -175,6 +175,8 @@ impl Controller for TrajectoryController {
                     t_on_trend_s_per_cycle: f64::NAN,
                     sensitivity_deg_per_s: f64::NAN,
                     output_gain: f64::NAN,
+                    burst_pw_us: f64::NAN,
+                    dose_step: 0,
                 });
                 self.sq_err_sum = 0.0;
                 self.err_n = 0;

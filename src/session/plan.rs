@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 
 use crate::config::{
-    Config, ConfigError, ControllerKind, DeviceCaps, DeviceProfileError, HARD_STALL_FAULT_MAX_MS,
+    Config, ConfigError, ControllerKind, DEFAULT_BURST_PW_US, DeviceCaps, DeviceProfileError, HARD_STALL_FAULT_MAX_MS,
     MAX_CHANNELS, SessionConfig,
 };
 use crate::control::{
@@ -264,7 +264,10 @@ fn controller_plan(
             let (rules, text) = load_rules(cfg, C2C_DEFAULT_FIS, C2C_BUILTIN_NAME, None)?;
             let params = C2cParams {
                 target_deg: c.target_deg,
-                burst_pw_us: c.burst_pw_us,
+                burst_pw_us: c.burst_pw_us.unwrap_or(DEFAULT_BURST_PW_US),
+                // An explicit burst pulse width is the clinician's choice: no staircase.
+                dose_finding: c.c2c.dose_finding && c.burst_pw_us.is_none(),
+                pw_cap_us: cfg.safety.pw_max_us,
                 frequency_hz: cfg.stimulator.frequency_hz,
                 slot,
                 c2c: c.c2c.clone(),

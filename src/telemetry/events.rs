@@ -97,6 +97,7 @@ pub const CONTROLLER_FLAG_NAMES: &[(u32, &str)] = &[
         crate::control::request_flags::RESTART_BURST,
         "restart_burst",
     ),
+    (crate::control::request_flags::DOSE_FINDING, "dose_finding"),
 ];
 
 /// How much an event matters to the person running the session.
@@ -199,6 +200,23 @@ fn safety_bit_info(bit: u32) -> Option<(&'static str, Severity)> {
     })
 }
 
+/// One sentence for a dose-finding step record (`control::CycleRecord::dose_step` > 0).
+fn dose_step_message(c: &crate::control::CycleRecord) -> String {
+    let moved = c.max_flexion_deg - c.max_extension_deg;
+    let verdict = if c.next_burst_s.is_finite() {
+        format!(
+            "staircase ends: the swing runs at {:.0} us",
+            c.burst_pw_us
+        )
+    } else {
+        "next step".to_string()
+    };
+    format!(
+        "dose finding step {}: {:.0} us for {:.2} s moved the knee {moved:.1} deg ({:+.1} deg from the wanted movement); {verdict}",
+        c.dose_step, c.burst_pw_us, c.burst_s, c.error_deg
+    )
+}
+
 fn controller_bit_info(bit: u32) -> (&'static str, Severity) {
     use crate::control::request_flags as rf;
     match bit {
@@ -215,6 +233,10 @@ fn controller_bit_info(bit: u32) -> (&'static str, Severity) {
             Severity::Warning,
         ),
         rf::RESTART_BURST => ("c2c restart burst: the swing had died out", Severity::Info),
+        rf::DOSE_FINDING => (
+            "c2c dose finding: test bursts before the controlled swing",
+            Severity::Info,
+        ),
         _ => ("controller flag", Severity::Info),
     }
 }
@@ -479,6 +501,18 @@ impl EventDeriver {
             });
         }
         self.prev_controller = r.controller_flags;
+
+        // Every step of the c2c dose-finding staircase (issue 12) is an event of its own.
+        if let Some(c) = r.cycle.filter(|c| c.dose_step > 0) {
+            out.push(ev(
+                "controller.dose_step".to_string(),
+                Severity::Info,
+                dose_step_message(&c),
+                u64::from(c.dose_step),
+                0,
+                0,
+            ));
+        }
 
         if self.count_record(r) {
             for i in 0..COUNTERS {

@@ -304,6 +304,12 @@ cdr_message! {
         /// c2c adaptive gain: factor applied to the fuzzy output (1 = fixed gain); NaN for
         /// other controllers.
         pub output_gain: f64,
+        /// c2c: pulse width of the bursts [us] (the dose found, once found); NaN otherwise.
+        pub burst_pw_us: f64,
+        /// 0 for a swing cycle; n for step n of the c2c dose-finding staircase (then
+        /// max_flexion_deg is the start angle, max_extension_deg the furthest extension,
+        /// error_deg the movement minus the wanted movement).
+        pub dose_step: u32,
         /// Tick on which the cycle completed.
         pub tick: u64,
         /// Time of that tick since session start [ns].
@@ -325,6 +331,8 @@ impl CycleMsg {
             t_on_trend_s_per_cycle: c.t_on_trend_s_per_cycle,
             sensitivity_deg_per_s: c.sensitivity_deg_per_s,
             output_gain: c.output_gain,
+            burst_pw_us: c.burst_pw_us,
+            dose_step: c.dose_step,
             tick,
             t_ns,
         }
