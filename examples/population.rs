@@ -10,7 +10,8 @@
 //!
 //! `--set K=V` applies to every run (after the subject's keys); `--detail` also prints every
 //! subject whose error is above the target's bound, `--all` every subject, `--trace TEXT`
-//! the cycles of the subjects whose label contains TEXT. Deterministic: the same arguments print
+//! the cycles of the subjects whose label contains TEXT, `--dir DIR` takes the four files from
+//! DIR instead of config/examples. Deterministic: the same arguments print
 //! the same table.
 
 #[path = "../tests/util/population.rs"]
@@ -27,28 +28,29 @@ const TARGETS: [(&str, f64); 4] = [
 ];
 
 fn main() {
-    let mut duration_s = 90.0;
+    let mut duration_s = 120.0;
     let mut threads = population::default_threads();
     let mut extra: Vec<String> = Vec::new();
     let mut detail = false;
     let mut all = false;
     let mut trace: Option<String> = None;
+    let mut dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/examples");
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--duration" => duration_s = args.next().and_then(|v| v.parse().ok()).unwrap_or(90.0),
+            "--duration" => duration_s = args.next().and_then(|v| v.parse().ok()).unwrap_or(120.0),
             "--threads" => threads = args.next().and_then(|v| v.parse().ok()).unwrap_or(1),
             "--set" => extra.extend(args.next()),
             "--detail" => detail = true,
             "--all" => all = true,
             "--trace" => trace = args.next(),
+            "--dir" => dir = args.next().map(PathBuf::from).unwrap_or(dir),
             other => {
                 eprintln!("unknown argument {other}; see the module doc");
                 std::process::exit(2);
             }
         }
     }
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/examples");
     let subjects = population::population();
     let mut columns = Vec::new();
     let mut results = Vec::new();
@@ -67,7 +69,7 @@ fn main() {
                 let last = o.records.last();
                 eprintln!(
                     "  {}: worst {:.2} deg, extension {:.1}..{:.1} deg, {} cycles, faults {:#x}, \
-                     last estimate {:.0} deg/s gain {:.2} burst {:.3} s",
+                     last estimate {:.0} deg/s gain {:.2} burst {:.3} s at {:.0} us ({} dose steps)",
                     o.subject.label(),
                     o.worst_error_deg,
                     o.best_extension_deg,
@@ -77,6 +79,8 @@ fn main() {
                     last.map_or(f64::NAN, |c| c.sensitivity_deg_per_s),
                     last.map_or(f64::NAN, |c| c.output_gain),
                     last.map_or(f64::NAN, |c| c.next_burst_s),
+                    last.map_or(f64::NAN, |c| c.burst_pw_us),
+                    o.dose_steps.len(),
                 );
             }
         }

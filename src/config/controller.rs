@@ -137,7 +137,7 @@ impl Default for C2cConfig {
             dose_pw_step_us: 10.0,
             dose_burst_s: 0.3,
             dose_movement_deg: 30.0,
-            dose_rest_s: 4.0,
+            dose_rest_s: 3.0,
         }
     }
 }

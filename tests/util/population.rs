@@ -98,6 +98,7 @@ pub fn population() -> Vec<Subject> {
 #[derive(Default)]
 struct CycleSink {
     cycles: Vec<CycleRecord>,
+    dose_steps: Vec<CycleRecord>,
     fault_flags: u32,
     pw_max_us: f32,
 }
@@ -105,7 +106,11 @@ struct CycleSink {
 impl RecordSink for CycleSink {
     fn write(&mut self, r: &TickRecord) -> Result<(), RecordWriteError> {
         if let Some(c) = r.cycle {
-            self.cycles.push(c);
+            if c.dose_step == 0 {
+                self.cycles.push(c);
+            } else {
+                self.dose_steps.push(c);
+            }
         }
         self.fault_flags |= r.fault_flags;
         for &p in &r.pw_us {
@@ -120,7 +125,7 @@ impl RecordSink for CycleSink {
 pub struct Outcome {
     pub subject: Subject,
     pub target_deg: f64,
-    /// Cycles completed.
+    /// Swing cycles completed (dose-finding steps not counted).
     pub cycles: usize,
     /// Worst |max extension − target| from [`FROM_CYCLE`] on [deg] (∞ if no such cycle).
     pub worst_error_deg: f64,
@@ -134,8 +139,10 @@ pub struct Outcome {
     pub pw_max_us: f32,
     /// Final supervisor state.
     pub state: SupervisorState,
-    /// The cycle records (for diagnosis).
+    /// The swing cycle records (for diagnosis).
     pub records: Vec<CycleRecord>,
+    /// The dose-finding steps, if the staircase ran.
+    pub dose_steps: Vec<CycleRecord>,
 }
 
 /// Run `config` (a shipped file) on `subject` for `duration_s`, with `extra` overrides after
@@ -179,6 +186,7 @@ pub fn run(config: &Path, subject: Subject, duration_s: f64, extra: &[String]) -
         pw_max_us: sink.pw_max_us,
         state: out.state(),
         records: sink.cycles,
+        dose_steps: sink.dose_steps,
     }
 }
 
