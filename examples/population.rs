@@ -84,10 +84,11 @@ fn main() {
                 );
             }
         }
-        for o in out
-            .iter()
-            .filter(|o| trace.as_ref().is_some_and(|t| o.subject.label().contains(t.as_str())))
-        {
+        for o in out.iter().filter(|o| {
+            trace
+                .as_ref()
+                .is_some_and(|t| o.subject.label().contains(t.as_str()))
+        }) {
             eprintln!("  trace {} ({file}):", o.subject.label());
             for c in &o.records {
                 eprintln!(

@@ -71,7 +71,7 @@ fn assert_within(file: &str, bound_deg: f64) {
     assert_eq!(out.len(), population::population().len());
     let bad: Vec<String> = out
         .iter()
-        .filter(|o| !(o.worst_error_deg <= bound_deg))
+        .filter(|o| o.worst_error_deg.is_nan() || o.worst_error_deg > bound_deg)
         .map(|o| {
             format!(
                 "{}: {:.2} deg over {} cycles, faults {:#x}",
@@ -135,10 +135,9 @@ fn c2c_10_reaches_full_extension_on_every_riener_subject() {
         // A subject whose controller needed the longest burst allowed (t_on_max_s, at the
         // 300 us cap) on some cycle from the 10th on is at the limit of its muscle at the caps:
         // it is excused and listed. Every other subject must stay at or below 12 deg.
-        let saturated = o
-            .records
-            .windows(2)
-            .any(|w| w[1].cycle >= population::FROM_CYCLE && w[0].next_burst_s >= T_ON_MAX_S - 1e-9);
+        let saturated = o.records.windows(2).any(|w| {
+            w[1].cycle >= population::FROM_CYCLE && w[0].next_burst_s >= T_ON_MAX_S - 1e-9
+        });
         if saturated {
             assert!(o.records.iter().all(|c| c.burst_pw_us >= PW_CAP_US));
             cannot.push(o.subject.label());
@@ -160,7 +159,11 @@ fn c2c_10_reaches_full_extension_on_every_riener_subject() {
     // latched fault stops stimulation for good: no cycle runs on after it).
     let stopped = thesis.iter().filter(|o| o.fault_flags != 0).count();
     for o in thesis.iter().filter(|o| o.fault_flags != 0) {
-        assert!(o.cycles < population::FROM_CYCLE as usize, "{}", o.subject.label());
+        assert!(
+            o.cycles < population::FROM_CYCLE as usize,
+            "{}",
+            o.subject.label()
+        );
     }
     println!(
         "c2c-10.toml (thesis): {stopped} of {} sessions stopped by a latched fault; the others: {:?}",
@@ -168,7 +171,11 @@ fn c2c_10_reaches_full_extension_on_every_riener_subject() {
         thesis
             .iter()
             .filter(|o| o.fault_flags == 0)
-            .map(|o| format!("{} max extension {:.2} deg", o.subject.label(), o.worst_extension_deg))
+            .map(|o| format!(
+                "{} max extension {:.2} deg",
+                o.subject.label(),
+                o.worst_extension_deg
+            ))
             .collect::<Vec<_>>()
     );
 }

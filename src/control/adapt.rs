@@ -113,7 +113,10 @@ impl SensitivityEstimator {
     /// One RLS step with forgetting on θ = [s, b], regressor `x`, measurement `y`.
     fn rls_update(&mut self, x: [f64; 2], y: f64) {
         let p = &self.p;
-        let px = [p[0][0] * x[0] + p[0][1] * x[1], p[1][0] * x[0] + p[1][1] * x[1]];
+        let px = [
+            p[0][0] * x[0] + p[0][1] * x[1],
+            p[1][0] * x[0] + p[1][1] * x[1],
+        ];
         let denom = self.lambda + x[0] * px[0] + x[1] * px[1];
         if !(denom.is_finite() && denom > 0.0) {
             return;
@@ -236,7 +239,10 @@ mod tests {
         assert_eq!(st.gain, c.gain_max);
         let mut e = est(100.0);
         let st = feed(&mut e, 200.0, 20);
-        assert_eq!(st.gain, 1.0, "a longer burst flexing the knee is not believed");
+        assert_eq!(
+            st.gain, 1.0,
+            "a longer burst flexing the knee is not believed"
+        );
     }
 
     #[test]

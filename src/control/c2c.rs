@@ -641,7 +641,10 @@ mod tests {
         let recs = run_linear_leg(5.0, true, 40);
         let cap = C2cConfig::default().t_on_max_s;
         assert!(recs.iter().all(|c| c.next_burst_s <= cap), "{recs:?}");
-        assert!(recs.iter().all(|c| c.output_gain <= C2cConfig::default().gain_max));
+        assert!(
+            recs.iter()
+                .all(|c| c.output_gain <= C2cConfig::default().gain_max)
+        );
     }
 
     #[test]
@@ -721,14 +724,21 @@ mod tests {
         assert!(recs.len() >= 2, "{recs:?}");
         for (i, r) in recs.iter().enumerate() {
             assert_eq!(r.dose_step as usize, i + 1);
-            assert!((r.burst_pw_us - (60.0 + 10.0 * i as f64)).abs() < 1e-9, "{r:?}");
+            assert!(
+                (r.burst_pw_us - (60.0 + 10.0 * i as f64)).abs() < 1e-9,
+                "{r:?}"
+            );
         }
         let last = recs.last().expect("steps");
         assert!(last.next_burst_s.is_finite(), "the last step ends it");
         assert!(last.error_deg >= 0.0, "{last:?}");
         assert!(recs[..recs.len() - 1].iter().all(|r| r.error_deg < 0.0));
         assert_eq!(c.burst_pw_us(), last.burst_pw_us);
-        assert!((c.burst_pw_us() - 100.0).abs() <= 10.0, "{}", c.burst_pw_us());
+        assert!(
+            (c.burst_pw_us() - 100.0).abs() <= 10.0,
+            "{}",
+            c.burst_pw_us()
+        );
         // A stronger leg needs less.
         let (_, strong) = run_dose(8.0, 300.0, 60);
         assert!(strong.burst_pw_us() < c.burst_pw_us());

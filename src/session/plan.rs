@@ -9,8 +9,8 @@
 use std::path::PathBuf;
 
 use crate::config::{
-    Config, ConfigError, ControllerKind, DEFAULT_BURST_PW_US, DeviceCaps, DeviceProfileError, HARD_STALL_FAULT_MAX_MS,
-    MAX_CHANNELS, SessionConfig,
+    Config, ConfigError, ControllerKind, DEFAULT_BURST_PW_US, DeviceCaps, DeviceProfileError,
+    HARD_STALL_FAULT_MAX_MS, MAX_CHANNELS, SessionConfig,
 };
 use crate::control::{
     self, C2C_DEFAULT_FIS, C2cParams, ControllerBuildError, ControllerPlan, NaturalSwing,

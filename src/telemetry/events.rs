@@ -204,10 +204,7 @@ fn safety_bit_info(bit: u32) -> Option<(&'static str, Severity)> {
 fn dose_step_message(c: &crate::control::CycleRecord) -> String {
     let moved = c.max_flexion_deg - c.max_extension_deg;
     let verdict = if c.next_burst_s.is_finite() {
-        format!(
-            "staircase ends: the swing runs at {:.0} us",
-            c.burst_pw_us
-        )
+        format!("staircase ends: the swing runs at {:.0} us", c.burst_pw_us)
     } else {
         "next step".to_string()
     };
