@@ -73,7 +73,21 @@ fn c2c_65_error_within_2_deg_from_cycle_6() {
     let dir = tempfile::tempdir().expect("tmp");
     let rec = simulate(dir.path(), &example("c2c-65.toml"), &[]);
     assert_clean_end(&rec);
-    let cycles = rec.cycles();
+    // c2c-65 opens with the dose-finding staircase; its steps are not swing cycles.
+    let steps = rec.cycles().iter().filter(|c| c.dose_step > 0).count();
+    let found_us = rec
+        .cycles()
+        .iter()
+        .find(|c| c.dose_step == 0)
+        .map_or(f64::NAN, |c| c.burst_pw_us);
+    println!("c2c-65: {steps} dose-finding steps, swing at {found_us:.0} us");
+    assert!(steps > 0 && found_us <= 300.0);
+    let cycles: Vec<_> = rec
+        .cycles()
+        .iter()
+        .filter(|c| c.dose_step == 0)
+        .cloned()
+        .collect();
     assert!(
         cycles.len() > 60,
         "a 120 s session swings for many cycles: {}",
@@ -280,6 +294,8 @@ fn c2c_rule_base_can_be_replaced_by_a_users_fis_file() {
             "session.duration_s=30",
             "controller.c2c.k_u_s=0.05",
             "controller.c2c.adaptive=false",
+            // An explicit pulse width: no dose-finding staircase before the swing.
+            "controller.burst_pw_us=135",
         ],
     );
     let cycles = rec.cycles();

@@ -179,3 +179,29 @@ fn c2c_10_reaches_full_extension_on_every_riener_subject() {
             .collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn adaptation_and_dose_finding_are_deterministic() {
+    // Same subject twice: the same staircase, estimates and gains to the last bit (no clock,
+    // no randomness beyond the seeded leg).
+    let subject = population::population()[population::population().len() - 3];
+    let a = population::run(&example("c2c-30.toml"), subject, 60.0, &[]);
+    let b = population::run(&example("c2c-30.toml"), subject, 60.0, &[]);
+    let bits = |o: &Outcome| -> Vec<u64> {
+        o.records
+            .iter()
+            .chain(&o.dose_steps)
+            .flat_map(|c| {
+                [
+                    c.max_extension_deg.to_bits(),
+                    c.next_burst_s.to_bits(),
+                    c.sensitivity_deg_per_s.to_bits(),
+                    c.output_gain.to_bits(),
+                    c.burst_pw_us.to_bits(),
+                ]
+            })
+            .collect()
+    };
+    assert!(!a.dose_steps.is_empty() && a.records.len() > 10);
+    assert_eq!(bits(&a), bits(&b));
+}
