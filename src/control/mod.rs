@@ -11,12 +11,14 @@
 //! Units: angles in degrees (0 = full extension, positive = flexion), rates in deg/s,
 //! pulse width in µs, current in mA, frequency in Hz, time in s or ns as the name says.
 
+mod adapt;
 mod c2c;
 mod cycle;
 mod rules;
 mod simple;
 mod trajectory;
 
+pub use adapt::{AdaptState, SensitivityEstimator};
 pub use c2c::{C2cController, C2cParams};
 pub use cycle::{CycleDetector, CycleEvent, DetectorConfig};
 pub use rules::{FisRules, RuleBase, RuleOutput};
@@ -118,6 +120,20 @@ pub struct CycleRecord {
     /// c2c online fatigue indicator: slope of the burst duration over the last 10 cycles
     /// [s per cycle]; rising at constant error means the muscle tires (NaN until known).
     pub t_on_trend_s_per_cycle: f64,
+    /// c2c adaptive gain: estimate of d(max extension)/d(burst duration) [deg/s] (NaN when
+    /// not estimated).
+    pub sensitivity_deg_per_s: f64,
+    /// c2c adaptive gain: factor applied to the FLC output this cycle (1 = fixed gain; NaN
+    /// for other controllers).
+    pub output_gain: f64,
+    /// c2c: pulse width of the bursts [µs] (the dose found by the staircase, once found;
+    /// NaN for other controllers).
+    pub burst_pw_us: f64,
+    /// 0 for a swing cycle; n for step n of the c2c dose-finding staircase, whose record
+    /// holds the start angle (`max_flexion_deg`), the furthest extension (`max_extension_deg`),
+    /// movement − wanted movement (`error_deg`), the delivered burst, and `next_burst_s` set
+    /// only on the step that ended the staircase.
+    pub dose_step: u32,
 }
 
 /// Flags a controller raises in its request (bit set, recorded).
@@ -130,13 +146,16 @@ pub mod request_flags {
     pub const BURST_SATURATED: u32 = 1 << 2;
     /// c2c: a restart burst was issued because the swing died out.
     pub const RESTART_BURST: u32 = 1 << 3;
+    /// c2c: the dose-finding staircase is running (test bursts, not the controlled swing).
+    pub const DOSE_FINDING: u32 = 1 << 4;
 
     /// Every flag with its snake_case name, in bit order: the one table of these names.
-    pub const ALL: [(u32, &str); 4] = [
+    pub const ALL: [(u32, &str); 5] = [
         (FIS_FALLBACK, "fis_fallback"),
         (BURST_TOO_SHORT, "burst_too_short"),
         (BURST_SATURATED, "burst_saturated"),
         (RESTART_BURST, "restart_burst"),
+        (DOSE_FINDING, "dose_finding"),
     ];
 }
 

@@ -82,7 +82,8 @@ impl Trace {
             label: label.to_string(),
             buckets,
             one_tick_per_bucket: bucket_ns == period_ns,
-            cycles: rec.cycles().to_vec(),
+            // Dose-finding test bursts are recorded as cycle records too; the page shows swings.
+            cycles: rec.cycles().iter().filter(|c| c.dose_step == 0).cloned().collect(),
             marks: rec
                 .events()
                 .iter()

@@ -295,6 +295,18 @@ cdr_message! {
         /// c2c fatigue indicator: slope of the burst duration over the last 10 cycles
         /// [s per cycle]; NaN until known.
         pub t_on_trend_s_per_cycle: f64,
+        /// c2c adaptive gain: estimate of d(max extension)/d(burst duration) [deg/s]; NaN
+        /// when not estimated.
+        pub sensitivity_deg_per_s: f64,
+        /// c2c adaptive gain: factor applied to the fuzzy output (1 = fixed gain); NaN for
+        /// other controllers.
+        pub output_gain: f64,
+        /// c2c: pulse width of the bursts [us] (the dose found, once found); NaN otherwise.
+        pub burst_pw_us: f64,
+        /// 0 for a swing cycle; n for step n of the c2c dose-finding staircase (then
+        /// max_flexion_deg is the start angle, max_extension_deg the furthest extension,
+        /// error_deg the movement minus the wanted movement).
+        pub dose_step: u32,
         /// Tick on which the cycle completed.
         pub tick: u64,
         /// Time of that tick since session start [ns].
@@ -314,6 +326,10 @@ impl CycleMsg {
             burst_s: c.burst_s,
             next_burst_s: c.next_burst_s,
             t_on_trend_s_per_cycle: c.t_on_trend_s_per_cycle,
+            sensitivity_deg_per_s: c.sensitivity_deg_per_s,
+            output_gain: c.output_gain,
+            burst_pw_us: c.burst_pw_us,
+            dose_step: c.dose_step,
             tick,
             t_ns,
         }
