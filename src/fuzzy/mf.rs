@@ -140,14 +140,21 @@ pub struct MfError {
     pub reason: &'static str,
 }
 
+/// Parameters an [`MfError`] shows before it abbreviates, so that an error about a list of
+/// millions of numbers stays one readable line (the count is still given).
+const MF_ERROR_PARAMS_SHOWN: usize = 8;
+
 impl fmt::Display for MfError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{} [", self.mf)?;
-        for (i, p) in self.params.iter().enumerate() {
+        for (i, p) in self.params.iter().take(MF_ERROR_PARAMS_SHOWN).enumerate() {
             if i > 0 {
                 f.write_str(" ")?;
             }
             write!(f, "{p}")?;
+        }
+        if self.params.len() > MF_ERROR_PARAMS_SHOWN {
+            write!(f, " … ({} parameters in all)", self.params.len())?;
         }
         write!(f, "] is invalid: {}", self.reason)
     }
@@ -647,6 +654,15 @@ mod tests {
     fn bad_parameters_are_rejected_with_the_constraint() {
         let e = Mf::from_matlab("trimf", &[1.0, 0.0, 2.0]).expect_err("unordered");
         assert_eq!(e.to_string(), "trimf [1 0 2] is invalid: needs a <= b <= c");
+        let long = MfError {
+            mf: "trimf",
+            params: vec![1.0; 1000],
+            reason: "expected 3 parameters",
+        };
+        assert_eq!(
+            long.to_string(),
+            "trimf [1 1 1 1 1 1 1 1 … (1000 parameters in all)] is invalid: expected 3 parameters"
+        );
         assert!(Mf::from_matlab("gaussmf", &[0.0, 1.0]).is_err());
         assert!(Mf::from_matlab("gaussmf", &[1.0]).is_err());
         assert!(Mf::from_matlab("trapmf", &[f64::NEG_INFINITY, 0.0, 1.0, 2.0]).is_err());
