@@ -11,6 +11,7 @@
 //! allocate. Opening a device is separate and may block. Hardware drivers (ScienceMode 1/2/3,
 //! serial-line, Firmata, Comedi) plug in behind the same traits.
 
+pub mod codec;
 mod conditioning;
 mod fault;
 mod open;
