@@ -33,7 +33,8 @@ pub use controller::{
     TrajectoryConfig,
 };
 pub use devices::{
-    Calibration, GoniometerConfig, GoniometerKind, MAX_CHANNELS, StimulatorConfig, StimulatorKind,
+    Calibration, GonioSignal, GoniometerConfig, GoniometerKind, MAX_CHANNELS, StimulatorConfig,
+    StimulatorKind,
 };
 pub use error::{ConfigError, ConfigErrorKind, Location};
 pub use leg::{

@@ -15,6 +15,7 @@ pub mod codec;
 mod conditioning;
 mod fault;
 mod open;
+pub mod serial_line;
 pub mod sim;
 
 pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SampleVerdict, SensorFaultKind};
