@@ -17,6 +17,7 @@ mod fault;
 mod open;
 pub mod serial_line;
 pub mod sim;
+pub mod transport;
 
 pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SampleVerdict, SensorFaultKind};
 pub use fault::{GonioFault, StimFault};
