@@ -15,6 +15,7 @@ pub mod codec;
 mod conditioning;
 mod fault;
 mod open;
+pub mod rehastim2;
 pub mod serial_line;
 pub mod sim;
 pub mod transport;
