@@ -17,6 +17,7 @@ mod fault;
 mod open;
 pub mod rehastim2;
 pub mod serial_line;
+pub mod serial_line_gonio;
 pub mod sim;
 pub mod transport;
 
