@@ -23,7 +23,7 @@ pub mod transport;
 
 pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SampleVerdict, SensorFaultKind};
 pub use fault::{GonioFault, StimFault};
-pub use open::{AnyGoniometer, AnyStimulator, DeviceOpenError, DevicePlan, open};
+pub use open::{AnyGoniometer, AnyStimulator, DeviceOpenError, DevicePlan, HardwarePlan, open};
 
 use crate::safety::ApprovedPw;
 

@@ -16,8 +16,8 @@ use crate::control::{
     self, C2C_DEFAULT_FIS, C2cParams, ControllerBuildError, ControllerPlan, NaturalSwing,
     TRAJECTORY_DEFAULT_FIS, TrajectoryParams,
 };
-use crate::devices::DevicePlan;
 use crate::devices::sim::SimPlan;
+use crate::devices::{DevicePlan, HardwarePlan};
 use crate::fuzzy::Fis;
 use crate::model::LegPlan;
 use crate::model::analysis::{PendulumTest, simulate_pendulum_test};
@@ -152,6 +152,7 @@ impl SessionPlan {
                     quadriceps_slot: cfg.quadriceps_slot(),
                     sample_rate_hz: f64::from(rate_hz),
                 },
+                hardware: HardwarePlan::from_config(&cfg.goniometer, &cfg.stimulator),
             },
             pipeline: PipelinePlan {
                 conditioning: cfg.goniometer.clone(),
