@@ -113,12 +113,14 @@ pub enum DeviceOpenError {
     Rehastim2(#[from] Rehastim2OpenError),
 }
 
-/// The session's goniometer, whichever driver it is.
+/// The session's goniometer, whichever driver it is. Variants stay inline (no heap pointer on
+/// the rt path); the enum is built once per session, so its size does not matter.
+#[allow(clippy::large_enum_variant)]
 pub enum AnyGoniometer {
     /// The simulated leg's goniometer.
     Sim(SimGoniometer),
     /// Labelled lines on a serial port.
-    SerialLine(Box<SerialLineGoniometer>),
+    SerialLine(SerialLineGoniometer),
 }
 
 /// The session's stimulator, whichever driver it is.
@@ -160,7 +162,7 @@ pub fn open(plan: &DevicePlan) -> Result<(AnyGoniometer, AnyStimulator), DeviceO
                 h.gonio_line,
             )?;
             Ok((
-                AnyGoniometer::SerialLine(Box::new(gonio)),
+                AnyGoniometer::SerialLine(gonio),
                 AnyStimulator::Rehastim2(Box::new(stim)),
             ))
         }

@@ -496,7 +496,7 @@ fn message_from(cmd_byte: u8, d: &[u8]) -> Result<Message, DecodeError> {
         }
         cmd::INIT_CLM_ACK => Message::InitClmAck { result: result()? },
         cmd::START_CLM => {
-            if d.len() % 4 != 0 || d.len() > 4 * CHANNELS {
+            if !d.len().is_multiple_of(4) || d.len() > 4 * CHANNELS {
                 exact(4 * CHANNELS + 1)?;
             }
             let mut u = ClmUpdate {

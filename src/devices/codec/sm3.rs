@@ -261,6 +261,10 @@ pub struct LlChannelConfig {
 }
 
 /// One ScienceMode3 message, either direction.
+///
+/// An Ml_update is large (8 channels × 16 points); it stays inline because the codec never
+/// allocates and messages live on the stack for one frame.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Message {
     /// Low level init.
