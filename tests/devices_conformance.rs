@@ -49,7 +49,10 @@ fn tx_frames(f: &FrameLog) -> impl Iterator<Item = &[u8]> {
 
 /// The generic stimulator checks; `is_stop` recognises the driver's Stop frame (`None` for a
 /// driver without a wire).
-fn conform_stimulator<S: Stimulator>(s: &mut S, is_stop: Option<&dyn Fn(&[u8]) -> bool>) {
+/// Recognises a driver's Stop frame.
+type IsStop<'a> = &'a dyn Fn(&[u8]) -> bool;
+
+fn conform_stimulator<S: Stimulator>(s: &mut S, is_stop: Option<IsStop<'_>>) {
     let t0 = Instant::now();
     let mut frames = FrameLog::default();
     let (mut worst, mut allocs) = (Duration::ZERO, 0);

@@ -10,13 +10,19 @@ fuzz_target!(|data: &[u8]| {
         signal: GonioSignal::Adc0,
         adc_bits: 10,
         adc_vref_v: 5.0,
-        sample_rate_hz: if data.first().is_some_and(|b| b & 1 == 1) { Some(100.0) } else { None },
+        sample_rate_hz: if data.first().is_some_and(|b| b & 1 == 1) {
+            Some(100.0)
+        } else {
+            None
+        },
     };
     let mut a = SerialLineAdapter::new(settings, 0);
     let mut out = SampleBuf::default();
     for (i, chunk) in data.chunks(13).enumerate() {
         out.clear();
-        if a.feed(chunk, 4_000_000_000 + i as u64, i % 2 == 0, &mut out).is_err() {
+        if a.feed(chunk, 4_000_000_000 + i as u64, i % 2 == 0, &mut out)
+            .is_err()
+        {
             a = SerialLineAdapter::new(settings, 0);
         }
     }

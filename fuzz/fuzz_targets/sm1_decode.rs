@@ -7,7 +7,9 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(cmd) = sm1::Command::decode(data) {
         // Whatever decodes re-encodes to the same bytes.
         let mut out = [0u8; sm1::FRAME_MAX];
-        let n = cmd.encode_into(&mut out).expect("a decoded command is in range");
+        let n = cmd
+            .encode_into(&mut out)
+            .expect("a decoded command is in range");
         assert_eq!(&out[..n], data);
     }
     let mut m = sm1::AckMatcher::default();

@@ -12,7 +12,9 @@ fuzz_target!(|data: &[u8]| {
                 let mut out = [0u8; sm2::FRAME_MAX];
                 // ActualValues is parsed but never encoded by fesd.
                 if p.msg != sm2::Message::ActualValues {
-                    let n = p.encode_into(&mut out).expect("a decoded packet is in range");
+                    let n = p
+                        .encode_into(&mut out)
+                        .expect("a decoded packet is in range");
                     assert_eq!(sm2::Packet::decode(&out[..n]), Ok((p, n)));
                 }
             }

@@ -10,7 +10,9 @@ fuzz_target!(|data: &[u8]| {
         while let Some(r) = s.next_frame() {
             if let Ok(p) = r {
                 let mut out = [0u8; sm3::FRAME_MAX];
-                let n = p.encode_into(&mut out).expect("a decoded packet is in range");
+                let n = p
+                    .encode_into(&mut out)
+                    .expect("a decoded packet is in range");
                 assert_eq!(sm3::Packet::decode(&out[..n]).map(|(q, _)| q), Ok(p));
             }
         }
