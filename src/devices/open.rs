@@ -142,9 +142,18 @@ pub fn open(plan: &DevicePlan) -> Result<(AnyGoniometer, AnyStimulator), DeviceO
         }
         (g @ G::Sim, s) | (g, s @ S::Sim) => Err(DeviceOpenError::MixedWithSimulation(g, s)),
         (G::SerialLine, S::Rehastim2) => {
-            // The stimulator first: its handshake proves it idle before the goniometer's
-            // (longer) open, and its device watchdog stops it if the goniometer fails.
+            // The goniometer first: its open takes over a second (reset skip, rate
+            // measurement), longer than the RehaStim2's 1.2 s watchdog, which would stop and
+            // reset a stimulator opened before it. The stimulator's handshake comes last, right
+            // before the loop feeds it.
             let h = &plan.hardware;
+            let gonio = SerialLineGoniometer::open(
+                h.gonio_port
+                    .as_deref()
+                    .ok_or(DeviceOpenError::NoPort("goniometer"))?,
+                h.gonio_baud,
+                h.gonio_line,
+            )?;
             let stim = Rehastim2::open(
                 h.stim_port
                     .as_deref()
@@ -153,13 +162,6 @@ pub fn open(plan: &DevicePlan) -> Result<(AnyGoniometer, AnyStimulator), DeviceO
                     channels: h.stim_channels,
                     frequency_hz: h.frequency_hz,
                 },
-            )?;
-            let gonio = SerialLineGoniometer::open(
-                h.gonio_port
-                    .as_deref()
-                    .ok_or(DeviceOpenError::NoPort("goniometer"))?,
-                h.gonio_baud,
-                h.gonio_line,
             )?;
             Ok((
                 AnyGoniometer::SerialLine(gonio),
