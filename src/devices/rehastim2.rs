@@ -435,8 +435,10 @@ impl Rehastim2 {
     }
 
     fn next_frame(&mut self, now_ns: u64, loop_healthy: bool) -> Option<Message> {
+        // The mode query after a timeout feeds the device watchdog like a keep-alive, so it
+        // too waits for a healthy tick (devices.md §5.2).
         if self.query_mode {
-            return Some(Message::GetStimulationMode);
+            return loop_healthy.then_some(Message::GetStimulationMode);
         }
         let period_ok = self
             .last_update_ns
