@@ -34,7 +34,8 @@ pub use controller::{
     DEFAULT_SENSITIVITY_REF_DEG_PER_S, StimPatternKind, StimTestConfig, TrajectoryConfig,
 };
 pub use devices::{
-    Calibration, GoniometerConfig, GoniometerKind, MAX_CHANNELS, StimulatorConfig, StimulatorKind,
+    Calibration, GonioSignal, GoniometerConfig, GoniometerKind, MAX_CHANNELS, StimulatorConfig,
+    StimulatorKind,
 };
 pub use error::{ConfigError, ConfigErrorKind, Location};
 pub use leg::{

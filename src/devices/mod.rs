@@ -11,14 +11,19 @@
 //! allocate. Opening a device is separate and may block. Hardware drivers (ScienceMode 1/2/3,
 //! serial-line, Firmata, Comedi) plug in behind the same traits.
 
+pub mod codec;
 mod conditioning;
 mod fault;
 mod open;
+pub mod rehastim2;
+pub mod serial_line;
+pub mod serial_line_gonio;
 pub mod sim;
+pub mod transport;
 
 pub use conditioning::{Butterworth2, Conditioned, KneeSensor, SampleVerdict, SensorFaultKind};
 pub use fault::{GonioFault, StimFault};
-pub use open::{AnyGoniometer, AnyStimulator, DeviceOpenError, DevicePlan, open};
+pub use open::{AnyGoniometer, AnyStimulator, DeviceOpenError, DevicePlan, HardwarePlan, open};
 
 use crate::safety::ApprovedPw;
 

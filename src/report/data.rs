@@ -83,7 +83,12 @@ impl Trace {
             buckets,
             one_tick_per_bucket: bucket_ns == period_ns,
             // Dose-finding test bursts are recorded as cycle records too; the page shows swings.
-            cycles: rec.cycles().iter().filter(|c| c.dose_step == 0).cloned().collect(),
+            cycles: rec
+                .cycles()
+                .iter()
+                .filter(|c| c.dose_step == 0)
+                .cloned()
+                .collect(),
             marks: rec
                 .events()
                 .iter()
