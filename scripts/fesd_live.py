@@ -62,6 +62,7 @@ FAULT_NAMES = {
     1 << 7: "recording could not be written",
     1 << 8: "deadman (no fresh sample or no device answer for safety.deadman_ms)",
     1 << 9: "emergency stop",
+    1 << 10: "controller output not a number (NaN or infinite pulse width)",
     1 << 11: "goniometer adapter failed (port gone, garbage or restart)",
 }
 

@@ -56,8 +56,11 @@ fn tick(i: u64) -> TickRecord {
 #[test]
 fn ticks_between_chunk_closes_allocate_nothing() {
     let dir = tempfile::tempdir().expect("tempdir");
-    // A 4 MiB chunk: the measured window never closes a chunk.
-    let mut rec = recorder(dir.path(), &["telemetry.chunk_kb=4096"]);
+    // A 4 MiB chunk open for up to a minute: the measured window never closes a chunk.
+    let mut rec = recorder(
+        dir.path(),
+        &["telemetry.chunk_kb=4096", "telemetry.chunk_max_s=60"],
+    );
     for i in 0..1_000 {
         rec.write(&tick(i)).expect("write");
     }

@@ -176,7 +176,7 @@ fn verify_is_bit_exact_on_a_recording_from_the_run_path() {
             "telemetry.live=false",
             "rt.required=false",
             "rt.dma_latency=false",
-            "telemetry.queue_len=100000",
+            "telemetry.queue_len=65536",
         ],
     );
     let mut plan = SessionPlan::new(&cfg).expect("plan");
