@@ -482,7 +482,7 @@ fn a_recording_that_cannot_be_written_ends_the_session_with_exit_1() {
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert_eq!(res.status.code(), Some(1), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-    assert!(stderr.contains("recording write failed"), "{stderr}");
+    assert!(stderr.contains("writing the recording"), "{stderr}");
     // what reached the disk is a readable, cut-short recording
     let r = Recording::open(&out).expect("opens");
     assert!(!r.is_complete());

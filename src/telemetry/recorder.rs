@@ -186,7 +186,7 @@ pub struct McapRecorder {
     buf: Vec<u8>,
     events: Vec<Event>,
     deriver: EventDeriver,
-    failed: Option<String>,
+    failed: Option<RecordWriteError>,
 }
 
 impl std::fmt::Debug for McapRecorder {
@@ -289,24 +289,23 @@ impl McapRecorder {
         TOPICS.iter().copied().zip(self.counts).collect()
     }
 
-    fn io_error(&mut self, what: &str, e: &std::io::Error) -> RecordWriteError {
-        let msg = format!("{what} the recording {}: {e}", self.path.display());
-        self.failed = Some(msg.clone());
-        RecordWriteError::Io(msg)
+    fn io_error(&mut self, action: &'static str, e: &std::io::Error) -> RecordWriteError {
+        let err = RecordWriteError::io(action, &self.path, e);
+        self.failed = Some(err.clone());
+        err
     }
 
     fn check_usable(&self) -> Result<(), RecordWriteError> {
-        if let Some(msg) = &self.failed {
-            return Err(RecordWriteError::Io(format!(
-                "the recording {} failed earlier ({msg}); nothing more is written",
-                self.path.display()
-            )));
+        if let Some(first) = &self.failed {
+            return Err(RecordWriteError::FailedEarlier {
+                path: self.path.clone(),
+                first: first.to_string(),
+            });
         }
         if self.writer.is_none() {
-            return Err(RecordWriteError::Io(format!(
-                "the recording {} is already closed",
-                self.path.display()
-            )));
+            return Err(RecordWriteError::Closed {
+                path: self.path.clone(),
+            });
         }
         Ok(())
     }
@@ -331,10 +330,10 @@ impl McapRecorder {
     fn write_event(&mut self, e: &Event) -> Result<(), RecordWriteError> {
         self.buf.clear();
         if let Err(err) = serde_json::to_writer(&mut self.buf, e) {
-            return Err(RecordWriteError::Io(format!(
-                "event {} could not be encoded: {err}",
-                e.kind
-            )));
+            return Err(RecordWriteError::EventEncoding {
+                kind: e.kind.clone(),
+                reason: err.to_string(),
+            });
         }
         self.put(Ch::Event, e.t_ns)
     }

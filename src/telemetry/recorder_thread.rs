@@ -269,7 +269,17 @@ mod tests {
     use super::*;
     use crate::telemetry::VecSink;
     use crossbeam_channel::bounded;
+    use std::path::Path;
     use std::sync::Mutex;
+
+    /// The error of a test sink whose lock was poisoned.
+    fn poisoned() -> RecordWriteError {
+        RecordWriteError::io(
+            "writing",
+            Path::new("test.mcap"),
+            &std::io::Error::other("poisoned"),
+        )
+    }
 
     /// A sink that shares what it got with the test, and fails on request.
     struct SharedSink {
@@ -279,12 +289,13 @@ mod tests {
 
     impl RecordSink for SharedSink {
         fn write(&mut self, r: &TickRecord) -> Result<(), RecordWriteError> {
-            let mut v = self
-                .inner
-                .lock()
-                .map_err(|_| RecordWriteError::Io("poisoned".into()))?;
+            let mut v = self.inner.lock().map_err(|_| poisoned())?;
             if Some(v.records.len()) == self.fail_at {
-                return Err(RecordWriteError::Io("disk full".into()));
+                return Err(RecordWriteError::io(
+                    "writing",
+                    Path::new("test.mcap"),
+                    &std::io::Error::from(std::io::ErrorKind::StorageFull),
+                ));
             }
             v.write(r)
         }
@@ -294,17 +305,11 @@ mod tests {
             k: SessionEventKind,
             m: &str,
         ) -> Result<(), RecordWriteError> {
-            let mut v = self
-                .inner
-                .lock()
-                .map_err(|_| RecordWriteError::Io("poisoned".into()))?;
+            let mut v = self.inner.lock().map_err(|_| poisoned())?;
             v.session_event(t, k, m)
         }
         fn finish(&mut self, s: &SessionSummary) -> Result<(), RecordWriteError> {
-            let mut v = self
-                .inner
-                .lock()
-                .map_err(|_| RecordWriteError::Io("poisoned".into()))?;
+            let mut v = self.inner.lock().map_err(|_| poisoned())?;
             v.finish(s)
         }
     }
@@ -368,7 +373,13 @@ mod tests {
     fn a_write_error_latches_the_recorder_fault_and_stops_writing() {
         let (report, inner, faults) = run(Some(10), 100);
         assert_eq!(report.records_written, 10);
-        assert!(matches!(report.error, Some(RecordWriteError::Io(_))));
+        assert!(matches!(
+            report.error,
+            Some(RecordWriteError::Io {
+                kind: std::io::ErrorKind::StorageFull,
+                ..
+            })
+        ));
         assert_eq!(faults, FaultFlags::RECORDER);
         assert_eq!(inner.lock().expect("lock").records.len(), 10);
     }
