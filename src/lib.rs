@@ -15,6 +15,7 @@
 //! * [`session`] — the session plan and the one loop `run`, `simulate` and replay drive;
 //! * [`replay`] — reading recordings and stepping them lock-step;
 //! * [`identify`] — the subject's knee model fitted to recorded tests (`fesd identify`);
+//! * [`tune`] — controllers tuned in simulation by multi-objective search (`fesd tune`);
 //! * [`monitor`] — the operator's live view of a running session (`fesd monitor`);
 //! * [`report`] — the session page of a recording, SVG or PNG (`fesd report`);
 //! * [`cli`] — the command line; the only place that prints or chooses an exit code.
@@ -35,7 +36,7 @@
 //! layer 7: telemetry
 //! layer 8: session
 //! layer 9: replay monitor
-//! layer 10: report identify
+//! layer 10: report identify tune
 //! layer 11: cli
 //! ```
 //!
@@ -57,6 +58,7 @@ pub mod rt;
 pub mod safety;
 pub mod session;
 pub mod telemetry;
+pub mod tune;
 
 #[cfg(test)]
 mod test_alloc;

@@ -16,6 +16,7 @@ mod run;
 mod run_report;
 mod simulate;
 mod stop;
+mod tune;
 
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -79,6 +80,8 @@ pub enum Command {
     Replay(replay::ReplayArgs),
     /// Identify the subject's knee model from a recorded test.
     Identify(identify::IdentifyArgs),
+    /// Tune the trajectory controller in simulation (tracking, energy).
+    Tune(tune::TuneArgs),
 }
 
 /// `--config FILE` and `--set key=value ...`.
@@ -184,6 +187,9 @@ pub enum AppError {
     /// An active identification that produced no model.
     #[error("{0}")]
     IdentifyActive(#[from] ActiveError),
+    /// A tuning that could not start or found no design.
+    #[error("{0}")]
+    Tune(#[from] crate::tune::TuneError),
 }
 
 impl AppError {
@@ -202,11 +208,13 @@ impl AppError {
             AppError::Report(_) => EXIT_USAGE,
             AppError::Identify(e) if e.is_bad_input() => EXIT_USAGE,
             AppError::IdentifyActive(e) if e.is_bad_input() => EXIT_USAGE,
+            AppError::Tune(e) if e.is_bad_input() => EXIT_USAGE,
             AppError::Run(_)
             | AppError::Simulate(_)
             | AppError::Runtime(_)
             | AppError::Identify(_)
-            | AppError::IdentifyActive(_) => EXIT_FAULT,
+            | AppError::IdentifyActive(_)
+            | AppError::Tune(_) => EXIT_FAULT,
         }
     }
 }
@@ -269,6 +277,7 @@ pub fn run(cli: Cli) -> Result<Outcome, AppError> {
         Some(Command::Report(args)) => report::run(&args),
         Some(Command::Replay(args)) => replay::run(&args),
         Some(Command::Identify(args)) => identify::run(&args),
+        Some(Command::Tune(args)) => tune::run(&args),
         None => run::run(&cli.run),
     }
 }

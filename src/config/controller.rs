@@ -132,6 +132,17 @@ pub struct TrajectoryConfig {
     /// Rule weights, 5 rows (e: NB..PB) × 5 columns (ce: NB..PB), each in [0, 1].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub weights: Option<Vec<Vec<f64>>>,
+    /// Peaks of the five e membership functions NB..PB (ascending, in [-1, 1]); the built-in
+    /// rule base's -1, -0.5, 0, 0.5, 1 when absent. Ignored with `controller.fis`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub e_centres: Option<Vec<f64>>,
+    /// Peaks of the five ce membership functions NB..PB, as `e_centres`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ce_centres: Option<Vec<f64>>,
+    /// The five output singletons Z..VL (ascending, in [0, 1]); 0, 0.25, 0.5, 0.75, 1 when
+    /// absent. Ignored with `controller.fis`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outputs: Option<Vec<f64>>,
     /// Where this tuning came from (e.g. "hand-tuned", "moga P3 seed 1").
     pub tuning: String,
 }
@@ -149,6 +160,9 @@ impl Default for TrajectoryConfig {
             pw_span_us: 200.0,
             u_min: 0.02,
             weights: None,
+            e_centres: None,
+            ce_centres: None,
+            outputs: None,
             tuning: "default".to_string(),
         }
     }
@@ -434,6 +448,16 @@ impl ControllerConfig {
                 );
             }
         }
+        let ordered = [
+            ("controller.trajectory.e_centres", &p.e_centres, -1.0),
+            ("controller.trajectory.ce_centres", &p.ce_centres, -1.0),
+            ("controller.trajectory.outputs", &p.outputs, 0.0),
+        ];
+        for (key, v, lo) in ordered {
+            if let Some(v) = v {
+                check_ascending_five(c, key, v, lo);
+            }
+        }
     }
 
     fn check_stim_test(&self, c: &mut Checker, pw_max_us: f64) {
@@ -518,5 +542,15 @@ impl ControllerConfig {
             600.0,
             " s",
         );
+    }
+}
+
+/// `v` is five strictly ascending values within [`lo`, 1] (membership-function peaks or
+/// output singletons).
+fn check_ascending_five(c: &mut Checker, key: &str, v: &[f64], lo: f64) {
+    let expected = format!("5 strictly ascending values from {lo} to 1");
+    let in_range = v.iter().all(|x| x.is_finite() && (lo..=1.0).contains(x));
+    if v.len() != 5 || !in_range || v.windows(2).any(|w| w[1] <= w[0]) {
+        c.fail(key, expected, format!("{v:?}"));
     }
 }

@@ -292,13 +292,13 @@ fn controller_plan(
                 .weights
                 .as_ref()
                 .map(|w| w.iter().flatten().copied().collect());
-            let (rules, text) = load_rules(
-                cfg,
-                TRAJECTORY_DEFAULT_FIS,
-                TRAJECTORY_BUILTIN_NAME,
-                weights.as_deref(),
-                recorded,
-            )?;
+            let shaped = trajectory_fis_text(t);
+            let (builtin, builtin_name) = match &shaped {
+                Some(text) => (text.as_str(), TRAJECTORY_SHAPED_NAME),
+                None => (TRAJECTORY_DEFAULT_FIS, TRAJECTORY_BUILTIN_NAME),
+            };
+            let (rules, text) =
+                load_rules(cfg, builtin, builtin_name, weights.as_deref(), recorded)?;
             let params = TrajectoryParams {
                 swing: natural_swing(cfg, leg)?,
                 amplitude_deg: t.amplitude_deg,
@@ -318,6 +318,54 @@ fn controller_plan(
 const C2C_BUILTIN_NAME: &str = "<built-in config/fis/c2c-default.fis>";
 /// How the built-in trajectory rule base is named in messages and recordings.
 const TRAJECTORY_BUILTIN_NAME: &str = "<built-in config/fis/trajectory-default.fis>";
+
+/// How the built-in trajectory rule base is named when the configuration moves its
+/// membership-function peaks or output singletons.
+const TRAJECTORY_SHAPED_NAME: &str =
+    "<built-in config/fis/trajectory-default.fis with configured centres>";
+
+/// The built-in trajectory rule base's MF peaks and singletons (config/fis/trajectory-default.fis).
+const TRAJECTORY_DEFAULT_CENTRES: [f64; 5] = [-1.0, -0.5, 0.0, 0.5, 1.0];
+const TRAJECTORY_DEFAULT_OUTPUTS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
+
+/// The built-in trajectory rule base with the configured `e_centres`, `ce_centres` and
+/// `outputs` (models.md §8.5 genes), or `None` when none is set. Each input keeps the
+/// built-in's shape: a triangular partition through the five peaks, the outer two open
+/// shoulders, so the memberships still sum to one on [-1, 1]. The rules are the built-in's.
+fn trajectory_fis_text(t: &crate::config::TrajectoryConfig) -> Option<String> {
+    if t.e_centres.is_none() && t.ce_centres.is_none() && t.outputs.is_none() {
+        return None;
+    }
+    let five = |v: &Option<Vec<f64>>, d: [f64; 5]| -> [f64; 5] {
+        v.as_deref()
+            .and_then(|v| <[f64; 5]>::try_from(v).ok())
+            .unwrap_or(d)
+    };
+    let input = |n: usize, name: &str, c: [f64; 5]| {
+        format!(
+            "[Input{n}]\nName='{name}'\nRange=[-1 1]\nNumMFs=5\n\
+             MF1='NB':'trapmf',[-3 -2 {} {}]\nMF2='NS':'trimf',[{} {} {}]\n\
+             MF3='Z':'trimf',[{} {} {}]\nMF4='PS':'trimf',[{} {} {}]\n\
+             MF5='PB':'trapmf',[{} {} 2 3]\n\n",
+            c[0], c[1], c[0], c[1], c[2], c[1], c[2], c[3], c[2], c[3], c[4], c[3], c[4]
+        )
+    };
+    let o = five(&t.outputs, TRAJECTORY_DEFAULT_OUTPUTS);
+    let (head, rest) = TRAJECTORY_DEFAULT_FIS.split_once("[Input1]")?;
+    let rules = rest.split_once("[Rules]")?.1;
+    Some(format!(
+        "{head}{}{}[Output1]\nName='u'\nRange=[0 1]\nNumMFs=5\n\
+         MF1='Z':'constant',[{}]\nMF2='S':'constant',[{}]\nMF3='M':'constant',[{}]\n\
+         MF4='L':'constant',[{}]\nMF5='VL':'constant',[{}]\n\n[Rules]{rules}",
+        input(1, "e", five(&t.e_centres, TRAJECTORY_DEFAULT_CENTRES)),
+        input(2, "ce", five(&t.ce_centres, TRAJECTORY_DEFAULT_CENTRES)),
+        o[0],
+        o[1],
+        o[2],
+        o[3],
+        o[4]
+    ))
+}
 
 /// The key under which the controller's rule base is recorded.
 const CONTROLLER_FIS_KEY: &str = "controller.fis";
