@@ -443,3 +443,50 @@ pub fn tune(
         evaluations,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn untuned() -> Config {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("config/tune/trajectory-untuned.toml");
+        Config::load(&path, &["session.duration_s=20".to_string()]).expect("config loads")
+    }
+
+    /// The rule base shaped from the built-in's own peaks and singletons is the built-in one:
+    /// the same session, bit for bit.
+    #[test]
+    fn the_default_design_as_genes_is_the_built_in_controller() {
+        let cfg = untuned();
+        let as_genes = apply(&cfg, &current_design(&cfg));
+        assert!(as_genes.controller.trajectory.e_centres.is_some());
+        let a = session_figures(&cfg).expect("clean session");
+        let b = session_figures(&as_genes).expect("clean session");
+        assert_eq!(a, b);
+    }
+
+    /// Moving a peak changes the controller (the shaped rule base is really used).
+    #[test]
+    fn a_moved_peak_changes_the_session() {
+        let cfg = untuned();
+        let mut x = current_design(&cfg);
+        x[7] = 0.1; // the e Z peak
+        x[17] = 0.6; // the M singleton
+        let a = session_figures(&cfg).expect("clean session");
+        let b = session_figures(&apply(&cfg, &x)).expect("clean session");
+        assert_ne!(a, b);
+    }
+
+    #[test]
+    fn objective_lists() {
+        assert_eq!(
+            parse_objectives("tracking,energy").expect("valid"),
+            [Objective::Tracking, Objective::Energy]
+        );
+        assert!(parse_objectives("energy").is_err());
+        assert!(parse_objectives("tracking,tracking").is_err());
+        assert!(parse_objectives("tracking,effort").is_err());
+        assert_eq!(gene_names().len(), FIRST_WEIGHT + 25);
+    }
+}
