@@ -96,3 +96,24 @@ fn an_unknown_objective_is_a_usage_error() {
     assert_eq!(res.status.code(), Some(2));
     assert!(!dir.path().join("out").exists());
 }
+
+#[test]
+fn unordered_or_out_of_range_centres_are_configuration_errors() {
+    for set in [
+        "controller.trajectory.e_centres=[-1, 0, -0.5, 0.5, 1]",
+        "controller.trajectory.ce_centres=[-1, -0.5, 0, 0.5]",
+        "controller.trajectory.outputs=[-0.1, 0.25, 0.5, 0.75, 1]",
+    ] {
+        let res = fesd()
+            .arg("check")
+            .arg("--config")
+            .arg(untuned())
+            .arg("--set")
+            .arg(set)
+            .output()
+            .expect("run fesd");
+        assert_eq!(res.status.code(), Some(2), "{set}");
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert!(stderr.contains("strictly ascending"), "{set}: {stderr}");
+    }
+}
