@@ -208,7 +208,8 @@ impl SessionPlan {
     /// The session length [s] (0 = until stopped).
     #[must_use]
     pub fn duration_s(&self) -> f64 {
-        self.stop.duration_ns.map_or(0.0, |ns| ns as f64 * 1e-9)
+        // Divided, not multiplied by 1e-9: 60 s prints as 60, not 60.00000000000001.
+        self.stop.duration_ns.map_or(0.0, |ns| ns as f64 / 1e9)
     }
 
     /// The loop period [s].
