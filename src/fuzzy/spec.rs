@@ -345,134 +345,64 @@ fn clause(
     Ok(if neg { Clause::IsNot(k) } else { Clause::Is(k) })
 }
 
+/// Where each input's and output's terms and each rule sit in the spec, so that an error of
+/// the builder (which knows only indices) is reported at its key path.
+#[derive(Debug, Default)]
+struct BuildKeys {
+    /// The key each input's terms were given under (`terms` or `partition`).
+    in_term: Vec<&'static str>,
+    /// The key each output's terms were given under.
+    out_term: Vec<&'static str>,
+    /// The key path of every rule, rule-table cells included, in builder order.
+    rules: Vec<Vec<SpecSeg>>,
+}
+
+impl BuildKeys {
+    /// The builder's error `e` at its key path.
+    fn locate(&self, e: FisBuildError) -> FisSpecError {
+        use SpecSeg::{Index, Key};
+        let path = match e.site {
+            BuildSite::System => Vec::new(),
+            BuildSite::Input(i) => vec![Key("input"), Index(i)],
+            BuildSite::Output(o) => vec![Key("output"), Index(o)],
+            BuildSite::InputTerm(i, t) => vec![
+                Key("input"),
+                Index(i),
+                Key(self.in_term.get(i).copied().unwrap_or("terms")),
+                Index(t),
+            ],
+            BuildSite::OutputTerm(o, t) => vec![
+                Key("output"),
+                Index(o),
+                Key(self.out_term.get(o).copied().unwrap_or("terms")),
+                Index(t),
+            ],
+            BuildSite::Rule(r) => self.rules.get(r).cloned().unwrap_or_default(),
+        };
+        at(path, FisSpecErrorKind::Build(Box::new(e)))
+    }
+}
+
 impl FisSpec {
     /// Build the system.
     ///
     /// # Errors
     /// The first problem, with its key path.
     pub fn build(&self) -> Result<Fis, FisSpecError> {
-        use SpecSeg::{Index, Key};
-        let sugeno = matches!(self.defuzz, DefuzzName::Wtaver | DefuzzName::Wtsum);
         let mut b = FisBuilder::new(self.name.clone());
         b.and_method(self.and)
             .or_method(self.or)
             .implication(self.implication);
-        // For build errors: the key path of every input, output and rule.
-        let mut rule_paths: Vec<Vec<SpecSeg>> = Vec::new();
-        let mut in_term_key: Vec<&'static str> = Vec::new();
-        let mut out_term_key: Vec<&'static str> = Vec::new();
-
+        let mut keys = BuildKeys::default();
         for (i, v) in self.inputs.iter().enumerate() {
-            let path = vec![Key("input"), Index(i)];
+            let path = vec![SpecSeg::Key("input"), SpecSeg::Index(i)];
             let (terms, key) = self.mf_terms(&path, &v.terms, v.partition.as_deref(), &v.names)?;
-            in_term_key.push(key);
+            keys.in_term.push(key);
             b.input(v.name.clone(), (v.range[0], v.range[1]), terms);
         }
         for (o, v) in self.outputs.iter().enumerate() {
-            let path = vec![Key("output"), Index(o)];
-            let id = if sugeno {
-                let terms = match (&v.singletons, v.terms.is_empty(), &v.partition) {
-                    (_, _, Some(_)) => {
-                        return Err(at(
-                            path,
-                            FisSpecErrorKind::Terms {
-                                expected: "singletons or terms for a Sugeno output (not a partition)",
-                            },
-                        ));
-                    }
-                    (Some(values), true, None) => {
-                        out_term_key.push("singletons");
-                        if values.len() != v.names.len() {
-                            return Err(at(
-                                path,
-                                FisSpecErrorKind::Terms {
-                                    expected: "as many names as singletons",
-                                },
-                            ));
-                        }
-                        v.names
-                            .iter()
-                            .zip(values)
-                            .map(|(n, c)| Term::new(n.clone(), OutputShape::Constant(*c)))
-                            .collect()
-                    }
-                    (None, false, None) => {
-                        out_term_key.push("terms");
-                        let mut terms = Vec::new();
-                        for (t, ts) in v.terms.iter().enumerate() {
-                            let shape = match ts.mf.as_str() {
-                                "constant" if ts.params.len() == 1 => {
-                                    OutputShape::Constant(ts.params[0])
-                                }
-                                "linear" => OutputShape::Linear(ts.params.clone()),
-                                _ => {
-                                    let mut p = path.clone();
-                                    p.extend([Key("terms"), Index(t), Key("mf")]);
-                                    return Err(at(
-                                        p,
-                                        FisSpecErrorKind::UnknownMf {
-                                            found: ts.mf.clone(),
-                                            expected: "'constant' (one parameter) or 'linear' for a Sugeno output",
-                                        },
-                                    ));
-                                }
-                            };
-                            terms.push(Term::new(ts.name.clone(), shape));
-                        }
-                        terms
-                    }
-                    _ => {
-                        return Err(at(
-                            path,
-                            FisSpecErrorKind::Terms {
-                                expected: "either singletons with names or terms",
-                            },
-                        ));
-                    }
-                };
-                let d = if self.defuzz == DefuzzName::Wtsum {
-                    WeightedDefuzz::WtSum
-                } else {
-                    WeightedDefuzz::WtAver
-                };
-                b.sugeno_output(v.name.clone(), (v.range[0], v.range[1]), terms, d)
-            } else {
-                if v.singletons.is_some() {
-                    return Err(at(
-                        path,
-                        FisSpecErrorKind::Terms {
-                            expected: "terms or a partition for a Mamdani output (singletons need defuzz = \"wtaver\" or \"wtsum\")",
-                        },
-                    ));
-                }
-                let (terms, key) =
-                    self.mf_terms(&path, &v.terms, v.partition.as_deref(), &v.names)?;
-                out_term_key.push(key);
-                let defuzz = match self.defuzz {
-                    DefuzzName::Bisector => IntegralDefuzz::Bisector,
-                    DefuzzName::Mom => IntegralDefuzz::Mom,
-                    DefuzzName::Som => IntegralDefuzz::Som,
-                    DefuzzName::Lom => IntegralDefuzz::Lom,
-                    _ => IntegralDefuzz::Centroid,
-                };
-                b.mamdani_output(
-                    v.name.clone(),
-                    (v.range[0], v.range[1]),
-                    terms,
-                    self.aggregation,
-                    defuzz,
-                    Grid {
-                        points: self.points,
-                        placement: self.grid,
-                    },
-                )
-            };
-            if let Some(f) = v.fallback {
-                b.fallback(id, f);
-            }
-            b.clamp_output(id, v.clamp);
+            self.add_output(&mut b, &mut keys, o, v)?;
         }
-
         let in_names: Vec<Vec<&str>> = self
             .inputs
             .iter()
@@ -484,121 +414,255 @@ impl FisSpec {
             .map(|v| self.term_names(&v.terms, &v.names))
             .collect();
         for (r, rs) in self.rules.iter().enumerate() {
-            let path = vec![Key("rule"), Index(r)];
-            let mut when = Vec::new();
-            for (i, text) in rs.when.iter().enumerate() {
-                let var = self.inputs.get(i).map_or("?", |v| v.name.as_str());
-                let names = in_names.get(i).map_or(&[][..], |n| n.as_slice());
-                let mut p = path.clone();
-                p.extend([Key("if"), Index(i)]);
-                when.push(clause(text, var, names, p)?);
-            }
-            let mut then = Vec::new();
-            for (o, text) in rs.then.iter().enumerate() {
-                let var = self.outputs.get(o).map_or("?", |v| v.name.as_str());
-                let names = out_names.get(o).map_or(&[][..], |n| n.as_slice());
-                let mut p = path.clone();
-                p.extend([Key("then"), Index(o)]);
-                then.push(clause(text, var, names, p)?);
-            }
-            b.rule(Rule {
-                when,
-                then,
-                weight: rs.weight,
-                connective: rs.connective,
-            });
-            rule_paths.push(path);
+            self.add_rule(&mut b, &mut keys, r, rs, &in_names, &out_names)?;
         }
         for (k, ts) in self.tables.iter().enumerate() {
-            let path = vec![Key("table"), Index(k)];
-            let find_in = |name: &str, key| {
-                self.inputs
-                    .iter()
-                    .position(|v| v.name == name)
-                    .ok_or_else(|| {
-                        let mut p = path.clone();
-                        p.push(Key(key));
-                        at(
-                            p,
-                            FisSpecErrorKind::UnknownVariable {
-                                name: name.to_string(),
-                            },
-                        )
-                    })
+            self.add_table(&mut b, &mut keys, k, ts, &in_names, &out_names)?;
+        }
+        b.build().map_err(|e| keys.locate(e))
+    }
+
+    /// Output `o`: Sugeno (singletons or constant/linear terms) or Mamdani (membership
+    /// functions), with its fallback and clamp.
+    fn add_output(
+        &self,
+        b: &mut FisBuilder,
+        keys: &mut BuildKeys,
+        o: usize,
+        v: &OutputSpec,
+    ) -> Result<(), FisSpecError> {
+        let path = vec![SpecSeg::Key("output"), SpecSeg::Index(o)];
+        let sugeno = matches!(self.defuzz, DefuzzName::Wtaver | DefuzzName::Wtsum);
+        let id = if sugeno {
+            let (terms, key) = Self::sugeno_terms(&path, v)?;
+            keys.out_term.push(key);
+            let d = if self.defuzz == DefuzzName::Wtsum {
+                WeightedDefuzz::WtSum
+            } else {
+                WeightedDefuzz::WtAver
             };
-            let rows = find_in(&ts.rows, "rows")?;
-            let cols = find_in(&ts.cols, "cols")?;
-            let Some(out) = self.outputs.iter().position(|v| v.name == ts.output) else {
-                let mut p = path.clone();
-                p.push(Key("output"));
-                return Err(at(
-                    p,
-                    FisSpecErrorKind::UnknownVariable {
-                        name: ts.output.clone(),
-                    },
-                ));
-            };
-            let (nr, nc) = (in_names[rows].len(), in_names[cols].len());
-            let shape_ok = |t: usize, w: Option<&Vec<Vec<f64>>>| {
-                t == nr
-                    && ts.terms.iter().all(|r| r.len() == nc)
-                    && w.is_none_or(|w| w.len() == nr && w.iter().all(|r| r.len() == nc))
-            };
-            if !shape_ok(ts.terms.len(), ts.weights.as_ref()) {
+            b.sugeno_output(v.name.clone(), (v.range[0], v.range[1]), terms, d)
+        } else {
+            if v.singletons.is_some() {
                 return Err(at(
                     path,
-                    FisSpecErrorKind::Build(Box::new(FisBuildError {
-                        site: BuildSite::System,
-                        place: format!("rule table {} x {}", ts.rows, ts.cols),
-                        kind: super::error::FisBuildErrorKind::TableSize {
-                            expected: nr * nc,
-                            found: ts.terms.iter().map(Vec::len).sum(),
-                        },
-                    })),
+                    FisSpecErrorKind::Terms {
+                        expected: "terms or a partition for a Mamdani output (singletons need defuzz = \"wtaver\" or \"wtsum\")",
+                    },
                 ));
             }
-            for (i, row) in ts.terms.iter().enumerate() {
-                for (j, name) in row.iter().enumerate() {
-                    let mut p = path.clone();
-                    p.extend([Key("terms"), Index(i), Index(j)]);
-                    let c = clause(name, &ts.output, &out_names[out], p.clone())?;
-                    let mut when = vec![Clause::Any; self.inputs.len()];
-                    when[rows] = Clause::Is(i);
-                    when[cols] = Clause::Is(j);
-                    let mut then = vec![Clause::Any; self.outputs.len()];
-                    then[out] = c;
-                    let weight = ts.weights.as_ref().map_or(1.0, |w| w[i][j]);
-                    b.rule(Rule {
-                        when,
-                        then,
-                        weight,
-                        connective: Connective::And,
-                    });
-                    rule_paths.push(p);
+            let (terms, key) = self.mf_terms(&path, &v.terms, v.partition.as_deref(), &v.names)?;
+            keys.out_term.push(key);
+            let defuzz = match self.defuzz {
+                DefuzzName::Bisector => IntegralDefuzz::Bisector,
+                DefuzzName::Mom => IntegralDefuzz::Mom,
+                DefuzzName::Som => IntegralDefuzz::Som,
+                DefuzzName::Lom => IntegralDefuzz::Lom,
+                _ => IntegralDefuzz::Centroid,
+            };
+            b.mamdani_output(
+                v.name.clone(),
+                (v.range[0], v.range[1]),
+                terms,
+                self.aggregation,
+                defuzz,
+                Grid {
+                    points: self.points,
+                    placement: self.grid,
+                },
+            )
+        };
+        if let Some(f) = v.fallback {
+            b.fallback(id, f);
+        }
+        b.clamp_output(id, v.clamp);
+        Ok(())
+    }
+
+    /// The terms of a Sugeno output and the key they were given under.
+    fn sugeno_terms(
+        path: &[SpecSeg],
+        v: &OutputSpec,
+    ) -> Result<(Vec<Term<OutputShape>>, &'static str), FisSpecError> {
+        use SpecSeg::{Index, Key};
+        let path = path.to_vec();
+        let mut key = "terms";
+        let terms = match (&v.singletons, v.terms.is_empty(), &v.partition) {
+            (_, _, Some(_)) => {
+                return Err(at(
+                    path,
+                    FisSpecErrorKind::Terms {
+                        expected: "singletons or terms for a Sugeno output (not a partition)",
+                    },
+                ));
+            }
+            (Some(values), true, None) => {
+                key = "singletons";
+                if values.len() != v.names.len() {
+                    return Err(at(
+                        path,
+                        FisSpecErrorKind::Terms {
+                            expected: "as many names as singletons",
+                        },
+                    ));
                 }
+                v.names
+                    .iter()
+                    .zip(values)
+                    .map(|(n, c)| Term::new(n.clone(), OutputShape::Constant(*c)))
+                    .collect()
+            }
+            (None, false, None) => {
+                let mut terms = Vec::new();
+                for (t, ts) in v.terms.iter().enumerate() {
+                    let shape = match ts.mf.as_str() {
+                        "constant" if ts.params.len() == 1 => OutputShape::Constant(ts.params[0]),
+                        "linear" => OutputShape::Linear(ts.params.clone()),
+                        _ => {
+                            let mut p = path.clone();
+                            p.extend([Key("terms"), Index(t), Key("mf")]);
+                            return Err(at(
+                                p,
+                                FisSpecErrorKind::UnknownMf {
+                                    found: ts.mf.clone(),
+                                    expected: "'constant' (one parameter) or 'linear' for a Sugeno output",
+                                },
+                            ));
+                        }
+                    };
+                    terms.push(Term::new(ts.name.clone(), shape));
+                }
+                terms
+            }
+            _ => {
+                return Err(at(
+                    path,
+                    FisSpecErrorKind::Terms {
+                        expected: "either singletons with names or terms",
+                    },
+                ));
+            }
+        };
+        Ok((terms, key))
+    }
+
+    /// Rule `r` of the rule list.
+    fn add_rule(
+        &self,
+        b: &mut FisBuilder,
+        keys: &mut BuildKeys,
+        r: usize,
+        rs: &RuleSpec,
+        in_names: &[Vec<&str>],
+        out_names: &[Vec<&str>],
+    ) -> Result<(), FisSpecError> {
+        use SpecSeg::{Index, Key};
+        let path = vec![Key("rule"), Index(r)];
+        let mut when = Vec::new();
+        for (i, text) in rs.when.iter().enumerate() {
+            let var = self.inputs.get(i).map_or("?", |v| v.name.as_str());
+            let names = in_names.get(i).map_or(&[][..], |n| n.as_slice());
+            let mut p = path.clone();
+            p.extend([Key("if"), Index(i)]);
+            when.push(clause(text, var, names, p)?);
+        }
+        let mut then = Vec::new();
+        for (o, text) in rs.then.iter().enumerate() {
+            let var = self.outputs.get(o).map_or("?", |v| v.name.as_str());
+            let names = out_names.get(o).map_or(&[][..], |n| n.as_slice());
+            let mut p = path.clone();
+            p.extend([Key("then"), Index(o)]);
+            then.push(clause(text, var, names, p)?);
+        }
+        b.rule(Rule {
+            when,
+            then,
+            weight: rs.weight,
+            connective: rs.connective,
+        });
+        keys.rules.push(path);
+        Ok(())
+    }
+
+    /// Rule table `k`: one rule per cell.
+    fn add_table(
+        &self,
+        b: &mut FisBuilder,
+        keys: &mut BuildKeys,
+        k: usize,
+        ts: &TableSpec,
+        in_names: &[Vec<&str>],
+        out_names: &[Vec<&str>],
+    ) -> Result<(), FisSpecError> {
+        use SpecSeg::{Index, Key};
+        let path = vec![Key("table"), Index(k)];
+        let find_in = |name: &str, key| {
+            self.inputs
+                .iter()
+                .position(|v| v.name == name)
+                .ok_or_else(|| {
+                    let mut p = path.clone();
+                    p.push(Key(key));
+                    at(
+                        p,
+                        FisSpecErrorKind::UnknownVariable {
+                            name: name.to_string(),
+                        },
+                    )
+                })
+        };
+        let rows = find_in(&ts.rows, "rows")?;
+        let cols = find_in(&ts.cols, "cols")?;
+        let Some(out) = self.outputs.iter().position(|v| v.name == ts.output) else {
+            let mut p = path.clone();
+            p.push(Key("output"));
+            return Err(at(
+                p,
+                FisSpecErrorKind::UnknownVariable {
+                    name: ts.output.clone(),
+                },
+            ));
+        };
+        let (nr, nc) = (in_names[rows].len(), in_names[cols].len());
+        let shape_ok = |t: usize, w: Option<&Vec<Vec<f64>>>| {
+            t == nr
+                && ts.terms.iter().all(|r| r.len() == nc)
+                && w.is_none_or(|w| w.len() == nr && w.iter().all(|r| r.len() == nc))
+        };
+        if !shape_ok(ts.terms.len(), ts.weights.as_ref()) {
+            return Err(at(
+                path,
+                FisSpecErrorKind::Build(Box::new(FisBuildError {
+                    site: BuildSite::System,
+                    place: format!("rule table {} x {}", ts.rows, ts.cols),
+                    kind: super::error::FisBuildErrorKind::TableSize {
+                        expected: nr * nc,
+                        found: ts.terms.iter().map(Vec::len).sum(),
+                    },
+                })),
+            ));
+        }
+        for (i, row) in ts.terms.iter().enumerate() {
+            for (j, name) in row.iter().enumerate() {
+                let mut p = path.clone();
+                p.extend([Key("terms"), Index(i), Index(j)]);
+                let c = clause(name, &ts.output, &out_names[out], p.clone())?;
+                let mut when = vec![Clause::Any; self.inputs.len()];
+                when[rows] = Clause::Is(i);
+                when[cols] = Clause::Is(j);
+                let mut then = vec![Clause::Any; self.outputs.len()];
+                then[out] = c;
+                let weight = ts.weights.as_ref().map_or(1.0, |w| w[i][j]);
+                b.rule(Rule {
+                    when,
+                    then,
+                    weight,
+                    connective: Connective::And,
+                });
+                keys.rules.push(p);
             }
         }
-        b.build().map_err(|e| {
-            let path = match e.site {
-                BuildSite::System => Vec::new(),
-                BuildSite::Input(i) => vec![Key("input"), Index(i)],
-                BuildSite::Output(o) => vec![Key("output"), Index(o)],
-                BuildSite::InputTerm(i, t) => vec![
-                    Key("input"),
-                    Index(i),
-                    Key(in_term_key.get(i).copied().unwrap_or("terms")),
-                    Index(t),
-                ],
-                BuildSite::OutputTerm(o, t) => vec![
-                    Key("output"),
-                    Index(o),
-                    Key(out_term_key.get(o).copied().unwrap_or("terms")),
-                    Index(t),
-                ],
-                BuildSite::Rule(r) => rule_paths.get(r).cloned().unwrap_or_default(),
-            };
-            at(path, FisSpecErrorKind::Build(Box::new(e)))
-        })
+        Ok(())
     }
 
     fn term_names<'a>(&self, terms: &'a [TermSpec], names: &'a [String]) -> Vec<&'a str> {
