@@ -67,7 +67,7 @@ pub enum RecordingOpenError {
     },
     /// The recording was written in a layout this fesd does not read.
     #[error(
-        "{} is a fesd recording of format {found:?}, and this fesd reads {RECORDING_FORMAT} only (format 1 recordings lack the per-tick inputs replay needs; re-record the session with this fesd)",
+        "{} is a fesd recording of format {found:?}, and this fesd reads {RECORDING_FORMAT} only (format 1 lacks the per-tick inputs replay needs, format 2 the adaptive-gain and dose-finding fields of /fesd/cycle; re-record the session with this fesd)",
         path.display()
     )]
     UnknownFormat {

@@ -6,6 +6,7 @@
 //! A second recording (`--compare`) is drawn over the first in its own colour.
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -49,6 +50,38 @@ fn style(px: u32) -> TextStyle<'static> {
     (FONT, px).into_font().into()
 }
 
+/// The chart of one panel on `area`: caption, axes over `x` and `y` with their descriptions,
+/// tick labels with no decimals on x and `y_decimals` on y, no minor grid.
+fn panel<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    (x, x_desc): (std::ops::Range<f64>, &str),
+    (y, y_desc): (std::ops::Range<f64>, &str),
+    y_decimals: usize,
+) -> Result<Chart<'a, DB>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(20)
+        .caption(caption, style(LABEL_PX + 2))
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.y_decimals$}"))
+        .label_style(style(TEXT_PX))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
+}
+
+/// A panel's chart: linear axes in f64.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
 fn header<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, traces: &[Trace]) -> DrawResult {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let title = if traces.len() > 1 {
@@ -79,23 +112,13 @@ fn angle_panel<DB: DrawingBackend>(
     t_max: f64,
 ) -> DrawResult {
     let (lo, hi) = angle_range(traces);
-    let mut chart = ChartBuilder::on(area)
-        .margin(20)
-        .caption("Knee angle (0° = full extension)", style(LABEL_PX + 2))
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t_max, lo..hi)
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc("time [s]")
-        .y_desc("knee flexion [deg]")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_label_formatter(&|y| format!("{y:.0}"))
-        .label_style(style(TEXT_PX))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    let mut chart = panel(
+        area,
+        "Knee angle (0° = full extension)",
+        (0.0..t_max, "time [s]"),
+        (lo..hi, "knee flexion [deg]"),
+        0,
+    )?;
     for (i, t) in traces.iter().enumerate() {
         let colour = TRACE_COLOURS[i % TRACE_COLOURS.len()];
         chart
@@ -199,23 +222,13 @@ fn pw_panel<DB: DrawingBackend>(
         .flat_map(|t| &t.buckets)
         .map(|b| b.pw_max_us)
         .fold(10.0f64, f64::max);
-    let mut chart = ChartBuilder::on(area)
-        .margin(20)
-        .caption("Stimulation", style(LABEL_PX + 2))
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t_max, 0.0..pw_max * 1.1)
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc("time [s]")
-        .y_desc("pulse width [µs]")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_label_formatter(&|y| format!("{y:.0}"))
-        .label_style(style(TEXT_PX))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    let mut chart = panel(
+        area,
+        "Stimulation",
+        (0.0..t_max, "time [s]"),
+        (0.0..pw_max * 1.1, "pulse width [µs]"),
+        0,
+    )?;
     for (i, t) in traces.iter().enumerate() {
         let colour = TRACE_COLOURS[i % TRACE_COLOURS.len()];
         let steps = t
@@ -251,22 +264,14 @@ fn cycle_panel<DB: DrawingBackend>(
     let pad = ((hi - lo) * 0.1).max(0.05);
     // Durations and other non-negative figures start at zero.
     let bottom = if lo >= 0.0 { 0.0 } else { lo - pad };
-    let mut chart = ChartBuilder::on(area)
-        .margin(20)
-        .caption(format!("Per cycle: {what}"), style(LABEL_PX))
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..n_max + 1.0, bottom..hi + pad)
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc("cycle")
-        .y_desc(what)
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .label_style(style(TEXT_PX))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    // Two decimals: burst durations are tenths of a second.
+    let mut chart = panel(
+        area,
+        &format!("Per cycle: {what}"),
+        (0.0..n_max + 1.0, "cycle"),
+        (bottom..hi + pad, what),
+        2,
+    )?;
     for (i, pts) in points.into_iter().enumerate() {
         let colour = TRACE_COLOURS[i % TRACE_COLOURS.len()];
         chart

@@ -24,10 +24,12 @@ pub const SUMMARY_METADATA: &str = "fesd.summary";
 /// Version 2 holds every input of a tick (what replay feeds back): each sample's adapter
 /// status beside the conditioning's verdict, the loop's stop request and external fault bits,
 /// the goniometer's and the stimulator's answers, the goniometer sample rate and the text of
-/// every rule base. Version 1 recordings lack them and are refused by readers that replay.
-pub const RECORDING_FORMAT: &str = "fesd-recording/2";
+/// every rule base. Version 3 adds the c2c adaptive gain's estimate and gain, the burst pulse
+/// width and the dose-finding step to `/fesd/cycle`. Older recordings are refused with one line
+/// naming their version (their cycle messages do not decode as version 3's).
+pub const RECORDING_FORMAT: &str = "fesd-recording/3";
 /// The versions a reader knows; [`RECORDING_FORMAT`] is the newest.
-pub const KNOWN_FORMATS: [&str; 2] = ["fesd-recording/1", RECORDING_FORMAT];
+pub const KNOWN_FORMATS: [&str; 3] = ["fesd-recording/1", "fesd-recording/2", RECORDING_FORMAT];
 
 /// Keys of `fesd.session`.
 pub mod keys {
