@@ -494,6 +494,23 @@ fn parse_rule(s: &str, n_in: usize, n_out: usize) -> Result<Rule, FisParseErrorK
     })
 }
 
+/// What the `[System]` section says, checked.
+struct SystemHeader {
+    name: String,
+    sugeno: bool,
+    n_in: usize,
+    n_out: usize,
+    /// Lines of `NumInputs` and `NumOutputs`, for a missing variable section.
+    n_in_line: usize,
+    n_out_line: usize,
+    and: AndMethod,
+    or: OrMethod,
+    imp: Implication,
+    agg: Aggregation,
+    integral: IntegralDefuzz,
+    weighted: WeightedDefuzz,
+}
+
 fn build(
     cx: &Ctx<'_>,
     sections: &[Section<'_>],
@@ -507,6 +524,63 @@ fn build(
             },
         ));
     };
+    let h = system_header(cx, sys)?;
+    check_section_counts(cx, sections, h.n_in, h.n_out)?;
+    let find = |kind: SectionKind, line: usize| {
+        sections.iter().find(|s| s.kind == kind).ok_or_else(|| {
+            cx.err(
+                line,
+                FisParseErrorKind::MissingSection {
+                    section: section_name(kind),
+                },
+            )
+        })
+    };
+
+    let mut b = FisBuilder::new(h.name.clone());
+    b.and_method(h.and).or_method(h.or).implication(h.imp);
+    let mut in_lines = Vec::new();
+    for k in 1..=h.n_in {
+        let v = parse_var(cx, find(SectionKind::Input(k), h.n_in_line)?)?;
+        let mut terms = Vec::new();
+        for ((tname, kind, params), line) in v.terms.iter().zip(&v.lines.terms) {
+            terms.push(Term::new(tname.clone(), input_mf(cx, *line, kind, params)?));
+        }
+        b.input(v.name, v.range, terms);
+        in_lines.push(v.lines);
+    }
+    let mut out_lines = Vec::new();
+    for k in 1..=h.n_out {
+        let v = parse_var(cx, find(SectionKind::Output(k), h.n_out_line)?)?;
+        if h.sugeno {
+            let terms = sugeno_terms(cx, &v)?;
+            b.sugeno_output(v.name, v.range, terms, h.weighted);
+        } else {
+            let terms = mamdani_terms(cx, &v)?;
+            b.mamdani_output(v.name, v.range, terms, h.agg, h.integral, Grid::default());
+        }
+        out_lines.push(v.lines);
+    }
+    add_rules(cx, &mut b, sys, rule_lines, h.n_in, h.n_out)?;
+    let rules_line = sections
+        .iter()
+        .find(|s| s.kind == SectionKind::Rules)
+        .map(|s| s.line);
+    b.build().map_err(|e| {
+        let line = match e.site {
+            BuildSite::System => rules_line.unwrap_or(sys.line),
+            BuildSite::Input(i) => var_line(&in_lines, i, &e),
+            BuildSite::Output(o) => var_line(&out_lines, o, &e),
+            BuildSite::InputTerm(i, t) => term_line(&in_lines, i, t),
+            BuildSite::OutputTerm(o, t) => term_line(&out_lines, o, t),
+            BuildSite::Rule(r) => rule_lines.get(r).map_or(sys.line, |(l, _)| *l),
+        };
+        cx.err(line, FisParseErrorKind::Invalid(Box::new(e)))
+    })
+}
+
+/// The `[System]` section: known keys only, the type, the counts and the methods.
+fn system_header(cx: &Ctx<'_>, sys: &Section<'_>) -> Result<SystemHeader, FisParseError> {
     for e in &sys.entries {
         let known = SYSTEM_KEYS.split(", ").any(|k| k == e.key);
         if !known {
@@ -542,11 +616,8 @@ fn build(
             ));
         }
     };
-    let name = sys.get("Name").map(string_value).unwrap_or_default();
     let n_in_e = required(cx, sys, "NumInputs")?;
     let n_out_e = required(cx, sys, "NumOutputs")?;
-    let n_in = count_value(cx, n_in_e, MAX_VARIABLES)?;
-    let n_out = count_value(cx, n_out_e, MAX_VARIABLES)?;
     let and = name_of_method(
         cx,
         sys,
@@ -601,6 +672,29 @@ fn build(
         (d, WeightedDefuzz::WtAver)
     };
 
+    Ok(SystemHeader {
+        name: sys.get("Name").map(string_value).unwrap_or_default(),
+        sugeno,
+        n_in: count_value(cx, n_in_e, MAX_VARIABLES)?,
+        n_out: count_value(cx, n_out_e, MAX_VARIABLES)?,
+        n_in_line: n_in_e.line,
+        n_out_line: n_out_e.line,
+        and,
+        or,
+        imp,
+        agg,
+        integral,
+        weighted,
+    })
+}
+
+/// No more `[InputN]` / `[OutputN]` sections than `NumInputs` / `NumOutputs` declare.
+fn check_section_counts(
+    cx: &Ctx<'_>,
+    sections: &[Section<'_>],
+    n_in: usize,
+    n_out: usize,
+) -> Result<(), FisParseError> {
     for s in sections {
         let extra = match s.kind {
             SectionKind::Input(k) => (k > n_in).then_some(("the number of [Input] sections", n_in)),
@@ -624,86 +718,70 @@ fn build(
             ));
         }
     }
-    let find = |kind: SectionKind, line: usize| {
-        sections.iter().find(|s| s.kind == kind).ok_or_else(|| {
-            cx.err(
-                line,
-                FisParseErrorKind::MissingSection {
-                    section: section_name(kind),
+    Ok(())
+}
+
+/// The terms of a Sugeno output: `constant` (one parameter) or `linear`.
+fn sugeno_terms(cx: &Ctx<'_>, v: &ParsedVar) -> Result<Vec<Term<OutputShape>>, FisParseError> {
+    let mut terms = Vec::new();
+    for ((tname, kind, params), line) in v.terms.iter().zip(&v.lines.terms) {
+        let shape = match kind.as_str() {
+            "constant" if params.len() == 1 => OutputShape::Constant(params[0]),
+            "constant" => {
+                return Err(cx.err(
+                    *line,
+                    FisParseErrorKind::BadValue {
+                        key: "constant output".into(),
+                        expected: "exactly one parameter",
+                        found: format!("{} parameters", params.len()),
+                    },
+                ));
+            }
+            "linear" => OutputShape::Linear(params.clone()),
+            _ => {
+                return Err(cx.err(
+                    *line,
+                    FisParseErrorKind::UnknownName {
+                        what: "Sugeno output MF type",
+                        expected: "'constant' or 'linear'",
+                        found: kind.clone(),
+                    },
+                ));
+            }
+        };
+        terms.push(Term::new(tname.clone(), shape));
+    }
+    Ok(terms)
+}
+
+/// The terms of a Mamdani output: membership functions, never Sugeno shapes.
+fn mamdani_terms(cx: &Ctx<'_>, v: &ParsedVar) -> Result<Vec<Term<Mf>>, FisParseError> {
+    let mut terms = Vec::new();
+    for ((tname, kind, params), line) in v.terms.iter().zip(&v.lines.terms) {
+        if kind == "constant" || kind == "linear" {
+            return Err(cx.err(
+                *line,
+                FisParseErrorKind::UnknownName {
+                    what: "Mamdani output MF type",
+                    expected: MATLAB_MF_NAMES,
+                    found: kind.clone(),
                 },
-            )
-        })
-    };
-
-    let mut b = FisBuilder::new(name);
-    b.and_method(and).or_method(or).implication(imp);
-    let mut in_lines = Vec::new();
-    for k in 1..=n_in {
-        let v = parse_var(cx, find(SectionKind::Input(k), n_in_e.line)?)?;
-        let mut terms = Vec::new();
-        for ((tname, kind, params), line) in v.terms.iter().zip(&v.lines.terms) {
-            terms.push(Term::new(tname.clone(), input_mf(cx, *line, kind, params)?));
+            ));
         }
-        b.input(v.name, v.range, terms);
-        in_lines.push(v.lines);
+        terms.push(Term::new(tname.clone(), input_mf(cx, *line, kind, params)?));
     }
-    let mut out_lines = Vec::new();
-    for k in 1..=n_out {
-        let v = parse_var(cx, find(SectionKind::Output(k), n_out_e.line)?)?;
-        if sugeno {
-            let mut terms = Vec::new();
-            for ((tname, kind, params), line) in v.terms.iter().zip(&v.lines.terms) {
-                let shape = match kind.as_str() {
-                    "constant" if params.len() == 1 => OutputShape::Constant(params[0]),
-                    "constant" => {
-                        return Err(cx.err(
-                            *line,
-                            FisParseErrorKind::BadValue {
-                                key: "constant output".into(),
-                                expected: "exactly one parameter",
-                                found: format!("{} parameters", params.len()),
-                            },
-                        ));
-                    }
-                    "linear" => OutputShape::Linear(params.clone()),
-                    _ => {
-                        return Err(cx.err(
-                            *line,
-                            FisParseErrorKind::UnknownName {
-                                what: "Sugeno output MF type",
-                                expected: "'constant' or 'linear'",
-                                found: kind.clone(),
-                            },
-                        ));
-                    }
-                };
-                terms.push(Term::new(tname.clone(), shape));
-            }
-            b.sugeno_output(v.name, v.range, terms, weighted);
-        } else {
-            let mut terms = Vec::new();
-            for ((tname, kind, params), line) in v.terms.iter().zip(&v.lines.terms) {
-                if kind == "constant" || kind == "linear" {
-                    return Err(cx.err(
-                        *line,
-                        FisParseErrorKind::UnknownName {
-                            what: "Mamdani output MF type",
-                            expected: MATLAB_MF_NAMES,
-                            found: kind.clone(),
-                        },
-                    ));
-                }
-                terms.push(Term::new(tname.clone(), input_mf(cx, *line, kind, params)?));
-            }
-            b.mamdani_output(v.name, v.range, terms, agg, integral, Grid::default());
-        }
-        out_lines.push(v.lines);
-    }
+    Ok(terms)
+}
 
-    let rules_line = sections
-        .iter()
-        .find(|s| s.kind == SectionKind::Rules)
-        .map(|s| s.line);
+/// The `[Rules]` lines, and their count against `NumRules` when declared.
+fn add_rules(
+    cx: &Ctx<'_>,
+    b: &mut FisBuilder,
+    sys: &Section<'_>,
+    rule_lines: &[(usize, &str)],
+    n_in: usize,
+    n_out: usize,
+) -> Result<(), FisParseError> {
     for (line, text) in rule_lines {
         let rule = parse_rule(text, n_in, n_out).map_err(|k| cx.err(*line, k))?;
         b.rule(rule);
@@ -721,17 +799,7 @@ fn build(
             ));
         }
     }
-    b.build().map_err(|e| {
-        let line = match e.site {
-            BuildSite::System => rules_line.unwrap_or(sys.line),
-            BuildSite::Input(i) => var_line(&in_lines, i, &e),
-            BuildSite::Output(o) => var_line(&out_lines, o, &e),
-            BuildSite::InputTerm(i, t) => term_line(&in_lines, i, t),
-            BuildSite::OutputTerm(o, t) => term_line(&out_lines, o, t),
-            BuildSite::Rule(r) => rule_lines.get(r).map_or(sys.line, |(l, _)| *l),
-        };
-        cx.err(line, FisParseErrorKind::Invalid(Box::new(e)))
-    })
+    Ok(())
 }
 
 fn var_line(lines: &[VarLines], i: usize, e: &FisBuildError) -> usize {
