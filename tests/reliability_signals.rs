@@ -11,29 +11,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use daemon::{StateWatcher, demo_config, fesd_bin, unique_instance};
+use daemon::{STIMULATING, StateWatcher, demo_config, fesd_bin, unique_instance};
 use fesd::replay::Recording;
 use nix::sys::signal::Signal;
 
 const START: Duration = Duration::from_secs(10);
 const END: Duration = Duration::from_secs(30);
-
-/// Constant 150 µs (ramped at 1000 µs/s), 10 s at most; the stall limit is raised so that a
-/// loaded test machine cannot end the session with an overrun fault first.
-const STIMULATING: &[&str] = &[
-    "--duration",
-    "10",
-    "--set",
-    "rt.stall_fault_ms=500",
-    "--set",
-    "controller.kind=constant",
-    "--set",
-    "controller.pw_us=150",
-    "--set",
-    "safety.pw_slew_us_per_s=1000",
-    "--set",
-    "safety.max_burst_s=10",
-];
 
 /// What the test does with the daemon's stdout and stderr.
 #[derive(Clone, Copy, PartialEq, Eq)]

@@ -11,7 +11,7 @@ mod daemon;
 
 use std::time::Duration;
 
-use daemon::{Daemon, StateWatcher, fesd_stop};
+use daemon::{Daemon, STIMULATING, StateWatcher, fesd_stop};
 use fesd::safety::SupervisorState;
 use fesd::telemetry::CommandClient;
 use fesd::telemetry::live::{COMMAND_STOP, REPLY_ACCEPTED, REPLY_REFUSED_UNKNOWN};
@@ -19,24 +19,6 @@ use nix::sys::signal::Signal;
 
 const START: Duration = Duration::from_secs(10);
 const END: Duration = Duration::from_secs(20);
-
-/// Constant 150 µs, ramped at 1000 µs/s (15 ticks at 100 Hz), for 10 s at most. The overrun
-/// streak is raised so that a loaded test machine cannot end these stop-path sessions with an
-/// overrun fault (that reaction is tested in rt_loop.rs).
-const STIMULATING: &[&str] = &[
-    "--duration",
-    "10",
-    "--set",
-    "rt.stall_fault_ms=500",
-    "--set",
-    "controller.kind=constant",
-    "--set",
-    "controller.pw_us=150",
-    "--set",
-    "safety.pw_slew_us_per_s=1000",
-    "--set",
-    "safety.max_burst_s=10",
-];
 
 fn start_stimulating(test: &str) -> (Daemon, StateWatcher) {
     let d = Daemon::start(test, STIMULATING);

@@ -12,6 +12,25 @@ use fesd::telemetry::StateSample;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
+/// `fesd run` arguments of a stimulating session for the stop-path tests: constant 150 µs,
+/// ramped at 1000 µs/s (15 ticks at 100 Hz), 10 s at most. The loop-stall limit is raised so
+/// that a loaded test machine cannot end the session with a stall fault first (that reaction
+/// is tested in rt_loop.rs).
+pub const STIMULATING: &[&str] = &[
+    "--duration",
+    "10",
+    "--set",
+    "rt.stall_fault_ms=500",
+    "--set",
+    "controller.kind=constant",
+    "--set",
+    "controller.pw_us=150",
+    "--set",
+    "safety.pw_slew_us_per_s=1000",
+    "--set",
+    "safety.max_burst_s=10",
+];
+
 /// The fesd binary under test.
 pub fn fesd_bin() -> &'static str {
     env!("CARGO_BIN_EXE_fesd")
